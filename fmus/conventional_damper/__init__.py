@@ -1,0 +1,1 @@
+"""Conventional shock absorbers: one linear viscous damper per wheel station."""

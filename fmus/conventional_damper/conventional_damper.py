@@ -1,0 +1,40 @@
+"""FMI 2.0 co-simulation adapter for the conventional dampers (physics in model.py)."""
+from pythonfmu.default_experiment import DefaultExperiment
+
+from fmus.conventional_damper.model import WHEELS, DamperParams, strut_forces
+from fmus.fmi_base import PhysicsSlave
+
+
+class conventional_damper(PhysicsSlave):
+    author = "HIS co-simulation toolkit"
+    description = "Linear viscous shock absorbers at the four wheel stations (swap-in for the HIS)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        defaults = DamperParams()
+        self.real("damping_front", "parameter", "N.s/m", "Damping coefficient of each front strut",
+                  defaults.damping_front)
+        self.real("damping_rear", "parameter", "N.s/m", "Damping coefficient of each rear strut",
+                  defaults.damping_rear)
+        for w in WHEELS:
+            self.real(f"strut_displacement_{w}", "input", "m",
+                      f"Strut compression at {w} (positive when wheel and body approach)", 0.0)
+            self.real(f"strut_velocity_{w}", "input", "m/s",
+                      f"Strut compression velocity at {w}", 0.0)
+        for w in WHEELS:
+            self.real(f"strut_force_{w}", "output", "N",
+                      f"Damper force at {w} (positive pushes body and wheel apart)")
+        self.params = defaults
+
+    def setup(self):
+        self.params = DamperParams(self.damping_front, self.damping_rear)
+        self.on_inputs()
+
+    def on_inputs(self):
+        v = [getattr(self, f"strut_velocity_{w}") for w in WHEELS]
+        for w, f in zip(WHEELS, strut_forces(self.params, v)):
+            setattr(self, f"strut_force_{w}", f)
+
+    def step(self, t, dt):
+        self.on_inputs()

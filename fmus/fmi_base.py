@@ -1,0 +1,169 @@
+"""Shared FMI 2.0 glue for the project's pythonfmu adapters.
+
+Every FMU adapter derives from :class:`PhysicsSlave`. It declares variables with a unit and a
+description, turns :class:`ModelError` into a one-line log message plus ``fmi2Error``, refuses to
+step after an error, and completes the model description that pythonfmu writes (unit
+definitions, ``unit`` attributes, ``InitialUnknowns``) so that ``fmpy.validation`` finds nothing.
+
+This module ships inside every FMU (``resources/fmus/fmi_base.py``); it has no project imports.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+# SI unit name -> exponents of the SI base units (and rad), as FMI 2.0 <BaseUnit> attributes.
+UNITS: dict[str, dict[str, int]] = {
+    "1": {},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "s": {"s": 1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+    "N/rad": {"kg": 1, "m": 1, "s": -2, "rad": -1},
+    "Pa": {"kg": 1, "m": -1, "s": -2},
+    "Pa.s": {"kg": 1, "m": -1, "s": -1},
+    "m3": {"m": 3},
+    "m3/s": {"m": 3, "s": -1},
+    "m2": {"m": 2},
+    "kg/m3": {"kg": 1, "m": -3},
+    "kg/(s.m4)": {"kg": 1, "m": -4, "s": -1},
+    "Pa.s2/m6": {"kg": 1, "m": -7},
+    "m/s2/rad": {"m": 1, "s": -2, "rad": -1},
+}
+
+_CAUSALITY = {
+    "input": Fmi2Causality.input,
+    "output": Fmi2Causality.output,
+    "parameter": Fmi2Causality.parameter,
+    "local": Fmi2Causality.local,
+}
+
+
+class ModelError(Exception):
+    """A user or physics error inside an FMU: reported as one log line and fmi2Error."""
+
+
+class PhysicsSlave(Fmi2Slave):
+    """Base adapter: declared variables live as attributes; subclasses implement
+    :meth:`setup` (build the model from parameters) and :meth:`step`."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._units: dict[int, str] = {}
+        self._failed: str | None = None
+        self._initialized = False
+
+    # -- declaration -------------------------------------------------------------------------
+    def real(self, name: str, causality: str, unit: str, description: str,
+             start: float | None = None, tunable: bool = False) -> None:
+        """Declare a Real variable stored as attribute ``name``."""
+        if unit not in UNITS:
+            raise ValueError(f"unit {unit!r} of {name!r} is not in fmi_base.UNITS")
+        caus = _CAUSALITY[causality]
+        variability = None
+        initial = None
+        if caus == Fmi2Causality.parameter:
+            variability = Fmi2Variability.tunable if tunable else Fmi2Variability.fixed
+        if causality in ("input", "parameter"):
+            setattr(self, name, float(start if start is not None else 0.0))
+        else:
+            setattr(self, name, 0.0)
+            initial = Fmi2Initial.calculated if causality == "output" else None
+        var = Real(name, causality=caus, description=description,
+                   variability=variability, initial=initial)
+        self.register_variable(var)
+        self._units[var.value_reference] = unit
+
+    def string(self, name: str, description: str, start: str) -> None:
+        """Declare a fixed String parameter stored as attribute ``name``."""
+        setattr(self, name, start)
+        self.register_variable(String(name, causality=Fmi2Causality.parameter,
+                                      variability=Fmi2Variability.fixed, description=description))
+
+    # -- life cycle ---------------------------------------------------------------------------
+    def setup(self) -> None:
+        """Build the model from the parameters (called when initialisation ends)."""
+
+    def step(self, t: float, dt: float) -> None:
+        """Advance the model from t to t + dt."""
+        raise NotImplementedError
+
+    def on_inputs(self) -> None:
+        """Recompute direct-feedthrough outputs after inputs were set (default: nothing)."""
+
+    def set_real(self, vrs, values):
+        super().set_real(vrs, values)
+        if self._initialized and self._failed is None:
+            self._guard("input update", self.on_inputs)
+
+    def _guard(self, what: str, action: Callable[[], None]) -> bool:
+        if self._failed is not None:
+            self.log(f"{self.instance_name}: {what} refused: the instance stopped after an "
+                     f"earlier error ({self._failed})", Fmi2Status.error)
+            return False
+        try:
+            action()
+            return True
+        except (ModelError, ValueError, OSError) as exc:
+            self._failed = str(exc)
+            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            return False
+
+    def exit_initialization_mode(self):
+        if not self._guard("initialisation", self.setup):
+            raise ModelError(self._failed)
+        self._initialized = True
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if not self._initialized:
+            self.log(f"{self.instance_name}: doStep called before initialisation",
+                     Fmi2Status.error)
+            return False
+        return self._guard(f"step at t={current_time:.6g} s",
+                           lambda: self.step(current_time, step_size))
+
+    def warn(self, msg: str) -> None:
+        """Log a warning through the FMI logger."""
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.warning)
+
+    # -- model description --------------------------------------------------------------------
+    def to_xml(self, model_options: dict | None = None) -> Element:
+        """pythonfmu's description plus units and the initial unknowns FMI 2.0 requires."""
+        root = super().to_xml(model_options or {})
+        used = sorted(set(self._units.values()))
+        unit_defs = Element("UnitDefinitions")
+        for name in used:
+            unit = SubElement(unit_defs, "Unit", {"name": name})
+            SubElement(unit, "BaseUnit", {k: str(v) for k, v in UNITS[name].items()})
+        children = list(root)
+        cs_index = [c.tag for c in children].index("CoSimulation")
+        root.insert(cs_index + 1, unit_defs)
+        variables = root.find("ModelVariables")
+        for vr, sv in enumerate(variables):
+            real = sv.find("Real")
+            if real is not None and vr in self._units:
+                real.set("unit", self._units[vr])
+                start = real.get("start")
+                if start is not None and not math.isfinite(float(start)):
+                    raise ValueError(f"start value of {sv.get('name')} is not finite")
+        structure = root.find("ModelStructure")
+        outputs = structure.find("Outputs")
+        if outputs is not None:
+            initial = SubElement(structure, "InitialUnknowns")
+            for unknown in outputs:
+                SubElement(initial, "Unknown", {"index": unknown.get("index")})
+        return root
