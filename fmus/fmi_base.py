@@ -13,7 +13,7 @@ import math
 from typing import Callable
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 # SI unit name -> exponents of the SI base units (and rad), as FMI 2.0 <BaseUnit> attributes.
@@ -43,6 +43,7 @@ UNITS: dict[str, dict[str, int]] = {
     "kg/(s.m4)": {"kg": 1, "m": -4, "s": -1},
     "Pa.s2/m6": {"kg": 1, "m": -7},
     "m/s2/rad": {"m": 1, "s": -2, "rad": -1},
+    "m2/s2": {"m": 2, "s": -2},
 }
 
 _CAUSALITY = {
@@ -87,6 +88,12 @@ class PhysicsSlave(Fmi2Slave):
                    variability=variability, initial=initial)
         self.register_variable(var)
         self._units[var.value_reference] = unit
+
+    def integer(self, name: str, description: str, start: int) -> None:
+        """Declare a fixed Integer parameter stored as attribute ``name``."""
+        setattr(self, name, int(start))
+        self.register_variable(Integer(name, causality=Fmi2Causality.parameter,
+                                       variability=Fmi2Variability.fixed, description=description))
 
     def string(self, name: str, description: str, start: str) -> None:
         """Declare a fixed String parameter stored as attribute ``name``."""

@@ -1,0 +1,29 @@
+"""One call from a scenario to recorded results: build what is stale, assemble, simulate."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from cosim.build import DEFAULT_BUILD_DIR, build_all
+from cosim.master import LogRecord, Result, simulate
+from cosim.scenarios import Scenario
+from cosim.system import SUSPENSIONS, vehicle_system
+
+DEFAULT_STEP = 1e-3  # s; see docs/cosimulation.md
+
+
+def run_scenario(scenario: Scenario, suspension: str, step: float = DEFAULT_STEP,
+                 tir_file: str | None = None, vehicle: dict | None = None,
+                 suspension_parameters: dict | None = None,
+                 build_dir: Path = DEFAULT_BUILD_DIR,
+                 progress=None) -> tuple[Result, list[LogRecord]]:
+    """Simulate ``scenario`` on the car with ``suspension`` ('his' or 'conventional')."""
+    if suspension not in SUSPENSIONS:
+        raise ValueError(f"suspension = {suspension!r} is not one of {', '.join(SUSPENSIONS)}")
+    fmus = build_all(build_dir, names=("manoeuvre", SUSPENSIONS[suspension], "tyre_mf",
+                                       "vehicle9dof"))
+    tyre = {"tir_file": str(Path(tir_file).resolve())} if tir_file else {}
+    system = vehicle_system(suspension,
+                            vehicle={**scenario.vehicle_parameters(), **(vehicle or {})},
+                            tyre=tyre, suspension_parameters=suspension_parameters,
+                            manoeuvre=scenario.manoeuvre_parameters())
+    return simulate(system, fmus, scenario.stop_time, step, progress=progress)

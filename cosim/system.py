@@ -1,0 +1,76 @@
+"""What is simulated: FMU instances, their parameters and the connections between them.
+
+The standard system is the vehicle, four tyres, one suspension (HIS or conventional dampers) and
+the manoeuvre FMU that supplies the steering and road signals. Connections are by variable name,
+``(source instance, output) -> (target instance, input)``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+WHEELS = ("fl", "fr", "rl", "rr")
+SUSPENSIONS = {"conventional": "conventional_damper", "his": "his_hydraulics"}
+
+
+@dataclass
+class Component:
+    """One FMU instance: its name in the system, the FMU it instantiates, parameter values."""
+
+    name: str
+    fmu: str
+    parameters: dict[str, float | int | str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: str
+    output: str
+    target: str
+    input: str
+
+
+@dataclass
+class System:
+    """Components, connections and the order in which they leave initialisation."""
+
+    components: list[Component]
+    connections: list[Connection]
+
+    def component(self, name: str) -> Component:
+        for c in self.components:
+            if c.name == name:
+                return c
+        raise KeyError(f"no component named {name!r}")
+
+
+def vehicle_system(suspension: str, vehicle: dict | None = None, tyre: dict | None = None,
+                   suspension_parameters: dict | None = None,
+                   manoeuvre: dict | None = None) -> System:
+    """The full car with the chosen suspension ('his' or 'conventional').
+
+    Components are listed in initialisation order: the signal source and the suspension first,
+    so the vehicle sees the suspension's static strut forces when it sets its spring preloads.
+    """
+    if suspension not in SUSPENSIONS:
+        raise ValueError(f"suspension = {suspension!r} is not one of {', '.join(SUSPENSIONS)}")
+    tyre = dict(tyre or {})
+    components = [
+        Component("manoeuvre", "manoeuvre", dict(manoeuvre or {})),
+        Component("suspension", SUSPENSIONS[suspension], dict(suspension_parameters or {})),
+        *(Component(f"tyre_{w}", "tyre_mf",
+                    {**tyre, "side": "left" if w[1] == "l" else "right"}) for w in WHEELS),
+        Component("vehicle", "vehicle9dof", dict(vehicle or {})),
+    ]
+    c = Connection
+    connections = [c("manoeuvre", "steering_wheel_angle", "vehicle", "steering_wheel_angle")]
+    for w in WHEELS:
+        tyre_name = f"tyre_{w}"
+        connections += [
+            c("manoeuvre", f"road_z_{w}", "vehicle", f"road_z_{w}"),
+            c("vehicle", f"strut_displacement_{w}", "suspension", f"strut_displacement_{w}"),
+            c("vehicle", f"strut_velocity_{w}", "suspension", f"strut_velocity_{w}"),
+            c("suspension", f"strut_force_{w}", "vehicle", f"strut_force_{w}"),
+            *(c("vehicle", f"{v}_{w}", tyre_name, v) for v in ("Fz", "kappa", "alpha", "gamma", "Vx")),
+            *(c(tyre_name, v, "vehicle", f"{v}_{w}") for v in ("Fx", "Fy", "Mz")),
+        ]
+    return System(components, connections)

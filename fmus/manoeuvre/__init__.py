@@ -1,0 +1,1 @@
+"""Scenario signals (handwheel angle, road heights) as an FMU, so the whole system is FMUs."""

@@ -1,0 +1,112 @@
+"""Time signals of the standard manoeuvres: handwheel angle and road height under each wheel.
+
+Fishhook (NHTSA style, NOTES.md): straight running until ``start_time``, handwheel to
+``+amplitude`` at ``steering_rate``, ``dwell``, to ``-amplitude`` at the same rate, hold for
+``hold``, back to zero. Half-sine bump: height ``h*sin(pi*s/L)`` for 0 <= s <= L, where s is the
+distance a wheel has travelled past the bump's start; the front wheel reaches it at
+``start_time``, the rear wheel ``wheelbase/speed`` later.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+WHEELS = ("fl", "fr", "rl", "rr")
+SCENARIOS = ("straight", "fishhook", "bump")
+BUMP_SIDES = ("left", "right", "both")
+
+
+@dataclass(frozen=True)
+class ManoeuvreParams:
+    """Scenario selection and shape; defaults are those of NOTES.md."""
+
+    scenario: str = "fishhook"
+    forward_speed: float = 75.0 / 3.6      # m/s, used to place the bump under each wheel
+    start_time: float = 1.0                # s, steering starts / front wheel reaches the bump
+    handwheel_amplitude: float = math.radians(270.0)  # rad
+    steering_rate: float = math.radians(720.0)        # rad/s
+    dwell: float = 0.25                    # s, at +amplitude
+    hold: float = 3.0                      # s, at -amplitude
+    bump_height: float = 0.08              # m
+    bump_length: float = 1.0               # m (assumption, NOTES.md)
+    bump_side: str = "left"
+    wheelbase: float = 1.253 + 1.508       # m, a + b of Table 1
+
+    def __post_init__(self):
+        if self.scenario not in SCENARIOS:
+            raise ValueError(f"scenario = {self.scenario!r} is not one of {', '.join(SCENARIOS)}")
+        if self.bump_side not in BUMP_SIDES:
+            raise ValueError(f"bump_side = {self.bump_side!r} is not one of {', '.join(BUMP_SIDES)}")
+        _check_range("forward_speed", self.forward_speed, 0.1, 100.0, "m/s")
+        _check_range("start_time", self.start_time, 0.0, 1e4, "s")
+        _check_range("handwheel_amplitude", self.handwheel_amplitude, 0.0, 4 * math.pi, "rad")
+        _check_range("steering_rate", self.steering_rate, 1e-3, 100.0, "rad/s")
+        _check_range("dwell", self.dwell, 0.0, 1e3, "s")
+        _check_range("hold", self.hold, 0.0, 1e3, "s")
+        _check_range("bump_height", self.bump_height, -0.5, 0.5, "m")
+        _check_range("bump_length", self.bump_length, 0.01, 100.0, "m")
+        _check_range("wheelbase", self.wheelbase, 0.5, 20.0, "m")
+
+
+def _check_range(name: str, value: float, low: float, high: float, unit: str) -> None:
+    if not (low <= value <= high):
+        raise ValueError(f"{name} = {value!r} {unit} is outside the allowed range [{low}, {high}]")
+
+
+def fishhook_breakpoints(p: ManoeuvreParams) -> list[tuple[float, float]]:
+    """(time, handwheel angle) corners of the piecewise-linear fishhook."""
+    ramp = p.handwheel_amplitude / p.steering_rate
+    t1 = p.start_time + ramp
+    t2 = t1 + p.dwell
+    t3 = t2 + 2.0 * ramp
+    t4 = t3 + p.hold
+    t5 = t4 + ramp
+    a = p.handwheel_amplitude
+    return [(p.start_time, 0.0), (t1, a), (t2, a), (t3, -a), (t4, -a), (t5, 0.0)]
+
+
+def handwheel_angle(p: ManoeuvreParams, t: float) -> float:
+    """Handwheel angle [rad] at time t (positive steers left)."""
+    if p.scenario != "fishhook":
+        return 0.0
+    points = fishhook_breakpoints(p)
+    if t <= points[0][0] or t >= points[-1][0]:
+        return 0.0
+    for (ta, ya), (tb, yb) in zip(points, points[1:]):
+        if t <= tb:
+            return ya + (yb - ya) * (t - ta) / (tb - ta) if tb > ta else yb
+    return 0.0
+
+
+def _bump(p: ManoeuvreParams, s: float) -> tuple[float, float]:
+    """Half-sine height [m] and its distance derivative at distance s past the bump's start."""
+    if s <= 0.0 or s >= p.bump_length:
+        return 0.0, 0.0
+    k = math.pi / p.bump_length
+    return p.bump_height * math.sin(k * s), p.bump_height * k * math.cos(k * s)
+
+
+def road(p: ManoeuvreParams, t: float) -> tuple[list[float], list[float]]:
+    """Road height [m] and its time derivative [m/s] under each wheel, in WHEELS order."""
+    z = [0.0] * 4
+    zdot = [0.0] * 4
+    if p.scenario != "bump":
+        return z, zdot
+    s_front = p.forward_speed * (t - p.start_time)
+    for i, w in enumerate(WHEELS):
+        on_side = p.bump_side == "both" or (w[1] == "l") == (p.bump_side == "left")
+        if not on_side:
+            continue
+        s = s_front if w[0] == "f" else s_front - p.wheelbase
+        height, slope = _bump(p, s)
+        z[i], zdot[i] = height, slope * p.forward_speed
+    return z, zdot
+
+
+def end_time(p: ManoeuvreParams) -> float:
+    """Time at which the manoeuvre's input is over."""
+    if p.scenario == "fishhook":
+        return fishhook_breakpoints(p)[-1][0]
+    if p.scenario == "bump":
+        return p.start_time + (p.wheelbase + p.bump_length) / p.forward_speed
+    return p.start_time
