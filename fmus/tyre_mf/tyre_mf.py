@@ -1,0 +1,60 @@
+"""FMI 2.0 co-simulation adapter for one Magic Formula tyre (physics: model.py, reader: tir.py)."""
+import math
+
+from pythonfmu.default_experiment import DefaultExperiment
+
+from fmus.fmi_base import ModelError, PhysicsSlave
+from fmus.tyre_mf.model import MagicFormula
+from fmus.tyre_mf.tir import DEFAULT_TIR, read_tir
+
+_INPUTS = ("Fz", "kappa", "alpha", "gamma", "Vx")
+
+
+class tyre_mf(PhysicsSlave):
+    author = "HIS co-simulation toolkit"
+    description = ("Steady-state Magic Formula tyre (MF 5.2/6.1/6.2 .tir files): Fx, Fy, Mz in "
+                   "ISO-W contact-patch axes from Fz, kappa, alpha, gamma, Vx")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.string("tir_file", "Tyre property file (.tir); empty = the shipped default.tir "
+                    "(Pacejka's book set, FNOMIN 4000 N)", "")
+        self.string("side", "Mounting side, 'left' or 'right'; differing from the file's TYRESIDE "
+                    "mirrors the characteristic", "left")
+        self.real("Fz", "input", "N", "Vertical wheel load (<= 0: wheel lifted, no force)", 0.0)
+        self.real("kappa", "input", "1", "Longitudinal slip ratio -Vsx/|Vx|", 0.0)
+        self.real("alpha", "input", "rad", "Slip angle atan(Vcy/|Vcx|) (ISO-W)", 0.0)
+        self.real("gamma", "input", "rad", "Inclination angle (ISO-W: positive rotates the wheel "
+                  "top towards -y)", 0.0)
+        self.real("Vx", "input", "m/s", "Forward speed of the wheel centre", 16.7)
+        self.real("Fx", "output", "N", "Longitudinal tyre force (ISO-W x, along the wheel heading)")
+        self.real("Fy", "output", "N", "Lateral tyre force (ISO-W y, to the left)")
+        self.real("Mz", "output", "N.m", "Aligning moment about the ISO-W z axis (up)")
+        self.tyre = None
+        self._last = None
+
+    def setup(self):
+        try:
+            props = read_tir(self.tir_file or DEFAULT_TIR)
+            self.tyre = MagicFormula(props, self.side)
+        except ValueError as exc:
+            raise ModelError(str(exc)) from None
+        for message in self.tyre.warnings:
+            self.warn(message)
+        self._last = None
+        self.on_inputs()
+
+    def on_inputs(self):
+        inputs = (self.Fz, self.kappa, self.alpha, self.gamma, self.Vx)
+        if inputs == self._last:
+            return
+        if not math.isfinite(sum(inputs)):
+            for name, value in zip(_INPUTS, inputs):
+                if not math.isfinite(value):
+                    raise ModelError(f"input {name} = {value} is not finite")
+        self.Fx, self.Fy, self.Mz = self.tyre.forces(*inputs)
+        self._last = inputs
+
+    def step(self, t, dt):
+        self.on_inputs()
