@@ -83,4 +83,14 @@ def bump(speed: float = 20.0 / 3.6, height: float = 0.08, length: float = 1.0,
                     BUMP_METRICS)
 
 
-SCENARIOS = {"fishhook": fishhook, "bump": bump}
+def step_steer(speed: float = 75.0 / 3.6, amplitude: float = math.radians(20.0),
+               rate: float = math.radians(500.0), start: float = 1.0,
+               stop_time: float | None = None) -> Scenario:
+    """ISO 7401 step steer: handwheel to a fixed angle as fast as a driver can, then held."""
+    m = ManoeuvreParams(scenario="step_steer", forward_speed=speed, start_time=start,
+                        handwheel_amplitude=amplitude, steering_rate=rate)
+    return Scenario("step_steer", m, stop_time if stop_time is not None else end_time(m) + 4.0,
+                    FISHHOOK_METRICS)
+
+
+SCENARIOS = {"fishhook": fishhook, "bump": bump, "step_steer": step_steer}

@@ -16,14 +16,14 @@ class manoeuvre(PhysicsSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         d = ManoeuvreParams()
-        self.string("scenario", "Scenario: straight | fishhook | bump", d.scenario)
+        self.string("scenario", "Scenario: straight | fishhook | step_steer | bump", d.scenario)
         self.real("forward_speed", "parameter", "m/s", "Vehicle forward speed (places the bump)",
                   d.forward_speed)
         self.real("start_time", "parameter", "s",
                   "Time at which steering starts or the front wheel reaches the bump", d.start_time)
-        self.real("handwheel_amplitude", "parameter", "rad", "Fishhook handwheel amplitude",
+        self.real("handwheel_amplitude", "parameter", "rad", "Handwheel amplitude of the fishhook or step steer (sign = direction)",
                   d.handwheel_amplitude)
-        self.real("steering_rate", "parameter", "rad/s", "Fishhook handwheel rate", d.steering_rate)
+        self.real("steering_rate", "parameter", "rad/s", "Handwheel rate of the fishhook or step steer (magnitude)", d.steering_rate)
         self.real("dwell", "parameter", "s", "Fishhook dwell at the first peak", d.dwell)
         self.real("hold", "parameter", "s", "Fishhook hold at the counter-steer peak", d.hold)
         self.real("bump_height", "parameter", "m", "Half-sine bump height", d.bump_height)

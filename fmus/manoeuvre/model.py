@@ -2,9 +2,10 @@
 
 Fishhook (NHTSA style, NOTES.md): straight running until ``start_time``, handwheel to
 ``+amplitude`` at ``steering_rate``, ``dwell``, to ``-amplitude`` at the same rate, hold for
-``hold``, back to zero. Half-sine bump: height ``h*sin(pi*s/L)`` for 0 <= s <= L, where s is the
-distance a wheel has travelled past the bump's start; the front wheel reaches it at
-``start_time``, the rear wheel ``wheelbase/speed`` later.
+``hold``, back to zero. Step steer (ISO 7401): from ``start_time`` the handwheel goes to
+``amplitude`` at ``steering_rate`` and stays there. Half-sine bump: height ``h*sin(pi*s/L)``
+for 0 <= s <= L, where s is the distance a wheel has travelled past the bump's start; the front
+wheel reaches it at ``start_time``, the rear wheel ``wheelbase/speed`` later.
 """
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 WHEELS = ("fl", "fr", "rl", "rr")
-SCENARIOS = ("straight", "fishhook", "bump")
+SCENARIOS = ("straight", "fishhook", "step_steer", "bump")
 BUMP_SIDES = ("left", "right", "both")
 
 
@@ -23,7 +24,7 @@ class ManoeuvreParams:
     scenario: str = "fishhook"
     forward_speed: float = 75.0 / 3.6      # m/s, used to place the bump under each wheel
     start_time: float = 1.0                # s, steering starts / front wheel reaches the bump
-    handwheel_amplitude: float = math.radians(270.0)  # rad
+    handwheel_amplitude: float = math.radians(270.0)  # rad, fishhook and step steer
     steering_rate: float = math.radians(720.0)        # rad/s
     dwell: float = 0.25                    # s, at +amplitude
     hold: float = 3.0                      # s, at -amplitude
@@ -39,7 +40,8 @@ class ManoeuvreParams:
             raise ValueError(f"bump_side = {self.bump_side!r} is not one of {', '.join(BUMP_SIDES)}")
         _check_range("forward_speed", self.forward_speed, 0.1, 100.0, "m/s")
         _check_range("start_time", self.start_time, 0.0, 1e4, "s")
-        _check_range("handwheel_amplitude", self.handwheel_amplitude, 0.0, 4 * math.pi, "rad")
+        _check_range("handwheel_amplitude", self.handwheel_amplitude, -4 * math.pi, 4 * math.pi,
+                     "rad")
         _check_range("steering_rate", self.steering_rate, 1e-3, 100.0, "rad/s")
         _check_range("dwell", self.dwell, 0.0, 1e3, "s")
         _check_range("hold", self.hold, 0.0, 1e3, "s")
@@ -55,7 +57,7 @@ def _check_range(name: str, value: float, low: float, high: float, unit: str) ->
 
 def fishhook_breakpoints(p: ManoeuvreParams) -> list[tuple[float, float]]:
     """(time, handwheel angle) corners of the piecewise-linear fishhook."""
-    ramp = p.handwheel_amplitude / p.steering_rate
+    ramp = abs(p.handwheel_amplitude) / p.steering_rate
     t1 = p.start_time + ramp
     t2 = t1 + p.dwell
     t3 = t2 + 2.0 * ramp
@@ -67,6 +69,9 @@ def fishhook_breakpoints(p: ManoeuvreParams) -> list[tuple[float, float]]:
 
 def handwheel_angle(p: ManoeuvreParams, t: float) -> float:
     """Handwheel angle [rad] at time t (positive steers left)."""
+    if p.scenario == "step_steer":
+        a = p.handwheel_amplitude
+        return math.copysign(min(max(t - p.start_time, 0.0) * p.steering_rate, abs(a)), a)
     if p.scenario != "fishhook":
         return 0.0
     points = fishhook_breakpoints(p)
@@ -109,4 +114,6 @@ def end_time(p: ManoeuvreParams) -> float:
         return fishhook_breakpoints(p)[-1][0]
     if p.scenario == "bump":
         return p.start_time + (p.wheelbase + p.bump_length) / p.forward_speed
+    if p.scenario == "step_steer":
+        return p.start_time + abs(p.handwheel_amplitude) / p.steering_rate
     return p.start_time
