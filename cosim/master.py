@@ -63,6 +63,10 @@ class FmuInstance:
         text = message.decode("utf-8", "replace") if message else ""
         self._log.append(LogRecord(self.name, _STATUS.get(status, str(status)), text))
 
+    def failed(self) -> bool:
+        """Whether this instance logged an error (our FMUs report some errors only so)."""
+        return any(r.instance == self.name and r.status in ("error", "fatal") for r in self._log)
+
     def errors(self) -> str:
         """The error messages this instance logged, joined on one line."""
         msgs = [r.message for r in self._log if r.instance == self.name
@@ -203,18 +207,20 @@ def _links(system: System, instances: dict[str, FmuInstance]) -> list[Link]:
 
 
 def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: float,
-             progress: Callable[[float], None] | None = None) -> tuple[Result, list[LogRecord]]:
+             progress: Callable[[float], None] | None = None,
+             log: list[LogRecord] | None = None) -> tuple[Result, list[LogRecord]]:
     """Run ``system`` from 0 to ``stop_time`` (rounded up to whole steps) with step ``step``.
 
     ``fmus`` maps FMU names to built ``.fmu`` files. Returns the recorded outputs and the log
-    (warnings included). Raises :class:`SimulationError` on any failure.
+    (warnings included; pass ``log`` to keep it when the run fails). Raises
+    :class:`SimulationError` on any failure, after freeing every instance.
     """
     if not (step > 0 and math.isfinite(step)):
         raise SimulationError(f"communication step = {step!r} s must be positive")
     if not (stop_time > 0 and math.isfinite(stop_time)):
         raise SimulationError(f"stop time = {stop_time!r} s must be positive")
     n_steps = max(1, math.ceil(stop_time / step - 1e-9))
-    log: list[LogRecord] = []
+    log = [] if log is None else log
     tmp = Path(tempfile.mkdtemp(prefix="cosim_"))
     instances: dict[str, FmuInstance] = {}
     try:
@@ -263,4 +269,6 @@ def _initialise(system: System, instances: dict[str, FmuInstance], links: list[L
                 link.transfer()
         inst = instances[comp.name]
         inst.call("initialisation", inst.slave.exitInitializationMode)
+        if inst.failed():
+            raise SimulationError(f"{inst.name}: initialisation failed: {inst.errors()}")
         done.add(comp.name)

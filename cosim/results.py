@@ -20,10 +20,17 @@ def atomic_write(path: Path, write) -> None:
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             write(fh)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_csv(result: Result, path: Path) -> None:

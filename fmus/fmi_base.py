@@ -131,12 +131,13 @@ class PhysicsSlave(Fmi2Slave):
             return False
 
     def exit_initialization_mode(self):
-        if not self._guard("initialisation", self.setup):
-            raise ModelError(self._failed)
-        self._initialized = True
+        # A failure is logged with error status and refuses every later step, but is not
+        # raised: pythonfmu 0.7 corrupts reference counts when a Python exception crosses
+        # into its C++ layer (later crashes in the garbage collector).
+        self._initialized = self._guard("initialisation", self.setup)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if not self._initialized:
+        if not self._initialized and self._failed is None:
             self.log(f"{self.instance_name}: doStep called before initialisation",
                      Fmi2Status.error)
             return False

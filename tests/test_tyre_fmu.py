@@ -5,38 +5,41 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from conftest import TYRES
+from cosim.master import SimulationError, simulate
+from cosim.system import Component, System
 from fmus.tyre_mf.model import MagicFormula
 from fmus.tyre_mf.tir import DEFAULT_TIR, read_tir
 
 TNO = TYRES / "TNO_car205_60R15.tir"
 INPUTS = ("Fz", "kappa", "alpha", "gamma", "Vx")
 OUTPUTS = ("Fx", "Fy", "Mz")
+_LEVEL = {"ok": 0, "warning": 1, "discard": 2, "error": 3, "fatal": 4}
 
 
 @pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    from cosim.build import build_fmu
-
-    return str(build_fmu("tyre_mf", build_dir=tmp_path_factory.mktemp("tyre_fmu")))
+def fmu(built):
+    return str(built["tyre_mf"])
 
 
 def run(fmu, start_values):
-    """Simulate 3 steps; return (result, [(status, message)])."""
+    """Simulate 3 steps through the project's master, which frees a failed instance (fmpy's
+    simulate_fmu leaves it allocated); return ({output: values} or None, [(status, message)])."""
     log = []
-
-    def logger(env, instance, status, category, message):
-        log.append((status, message.decode()))
-
+    system = System([Component("tyre", "tyre_mf", start_values)], [])
     try:
-        result = simulate_fmu(fmu, stop_time=3e-3, step_size=1e-3, start_values=start_values,
-                              logger=logger, debug_logging=True)
-    except Exception:  # fmpy raises on the error status; the log says why
-        result = None
-    return result, log
+        result, _ = simulate(system, {"tyre_mf": fmu}, 3e-3, 1e-3, log=log)
+        values = {name: result[f"tyre.{name}"] for name in OUTPUTS}
+    except SimulationError:
+        values = None
+    return values, [(_LEVEL[r.status], r.message) for r in log]
 
 
-def test_fmu_is_valid(fmu):
+def test_fmu_is_valid_and_runs_in_fmpy_alone(fmu):
     assert validate_fmu(fmu) == []
+    inputs = {"Fz": 4000.0, "alpha": -0.02, "Vx": 20.0}
+    result = simulate_fmu(fmu, stop_time=3e-3, output_interval=1e-3, start_values=inputs)
+    expected = MagicFormula(read_tir(DEFAULT_TIR), "left").forces(4000.0, 0.0, -0.02, 0.0, 20.0)
+    assert result["Fy"][-1] == pytest.approx(expected[1], rel=1e-12)
 
 
 @pytest.mark.parametrize("tir, side", [("", "left"), (str(TNO), "right")])

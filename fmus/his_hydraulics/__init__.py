@@ -1,0 +1,1 @@
+"""HIS hydraulics: nonlinear lumped finite-element fluid network of interconnected struts."""

@@ -1,0 +1,175 @@
+"""FMI 2.0 co-simulation adapter for the HIS fluid network (physics in model.py, integrator.py).
+
+Same interface as fmus/conventional_damper (strut displacement and velocity in, strut force
+out) plus the circuit's pressures, accumulator states and a cavitation flag.
+"""
+import numpy as np
+from pythonfmu.default_experiment import DefaultExperiment
+
+from fmus.fmi_base import ModelError, PhysicsSlave
+from fmus.his_hydraulics.integrator import Stepper
+from fmus.his_hydraulics.model import HydraulicParams, build_network, valve_flows
+from fmus.his_hydraulics.network import SIDES, WHEELS
+
+_REALS = (  # parameter, unit, description
+    ("mean_pressure", "Pa", "Mean (static) system pressure P, absolute"),
+    ("rho", "kg/m3", "Oil density"),
+    ("mu", "Pa.s", "Oil dynamic viscosity (laminar pipe loss R = 8*pi*mu/A^2)"),
+    ("beta_oil", "Pa", "Oil bulk modulus (chambers; pipes unless the layout overrides)"),
+    ("pipe_diameter", "m", "Pipe inner diameter (unless the layout overrides)"),
+    ("precharge_pressure", "Pa", "Accumulator gas precharge pressure (absolute)"),
+    ("precharge_volume", "m3", "Accumulator gas precharge volume"),
+    ("gamma", "1", "Ratio of specific heats of the accumulator gas (adiabatic law)"),
+    ("D_C", "m", "Cylinder bore diameter"),
+    ("D_R", "m", "Piston rod diameter"),
+    ("stroke", "m", "Strut stroke; chamber volumes at zero compression are A*stroke/2"),
+    ("dead_volume", "m3", "Extra oil volume of every chamber"),
+    ("R_VC", "kg/(s.m4)", "Linear loss coefficient of the cylinder valves (and bleed slope of "
+     "the nonlinear valve)"),
+    ("R_VA", "kg/(s.m4)", "Linear loss coefficient of the accumulator valves"),
+    ("valve_K_compression", "Pa.s2/m6", "Nonlinear cylinder valve: orifice dp = K*Q^2, "
+     "compression direction"),
+    ("valve_K_rebound", "Pa.s2/m6", "Nonlinear cylinder valve: orifice dp = K*Q^2, rebound "
+     "direction"),
+    ("valve_blowoff_compression", "Pa", "Nonlinear cylinder valve: blow-off pressure drop, "
+     "compression"),
+    ("valve_blowoff_rebound", "Pa", "Nonlinear cylinder valve: blow-off pressure drop, rebound"),
+    ("valve_R_blowoff", "kg/(s.m4)", "Nonlinear cylinder valve: loss coefficient of the open "
+     "blow-off path"),
+    ("valve_blowoff_width", "Pa", "Nonlinear cylinder valve: pressure range over which the "
+     "blow-off opens"),
+    ("vapour_pressure", "Pa", "Vapour pressure (absolute): no pressure falls below it"),
+    ("cavitation_width", "Pa", "Pressure width of the smooth cavitation law"),
+    ("max_pressure", "Pa", "A pressure above this stops the simulation with an error"),
+)
+
+
+class his_hydraulics(PhysicsSlave):
+    author = "HIS co-simulation toolkit"
+    description = ("Hydraulically interconnected suspension (Kinetic H2 by default): nonlinear "
+                   "lumped finite-element fluid network of double-acting struts, pipes, valves "
+                   "and gas accumulators")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        d = HydraulicParams()
+        for name, unit, text in _REALS:
+            self.real(name, "parameter", unit, text, getattr(d, name))
+        self.integer("elements_per_pipe", "Finite elements per pipe", d.elements_per_pipe)
+        self.string("network_file", "Circuit layout (TOML); empty = the shipped Kinetic H2 "
+                    "h2_layout.toml; pitch_layout.toml is also shipped", "")
+        self.string("valve_characteristic", "Cylinder valves: 'linear' (paper, Eq. 8) or "
+                    "'nonlinear' (orifice + blow-off, compression/rebound)", d.valve_characteristic)
+        self.real("max_internal_step", "parameter", "s", "Largest internal ROS2 step (a "
+                  "communication step is split into equal steps no longer than this)", 1e-3)
+        for w in WHEELS:
+            self.real(f"strut_displacement_{w}", "input", "m",
+                      f"Strut compression at {w} (positive when wheel and body approach)", 0.0)
+            self.real(f"strut_velocity_{w}", "input", "m/s",
+                      f"Strut compression velocity at {w}", 0.0)
+        names = [f"strut_force_{w}" for w in WHEELS]
+        for w in WHEELS:
+            self.real(f"strut_force_{w}", "output", "N",
+                      f"Strut force at {w}, p_top*A_T - p_bottom*A_B (positive pushes body and "
+                      "wheel apart)")
+        for w in WHEELS:
+            for side in SIDES:
+                names.append(f"p_{side}_{w}")
+                self.real(f"p_{side}_{w}", "output", "Pa",
+                          f"Pressure in the {side} chamber at {w} (absolute)")
+        for k in (1, 2):
+            self.real(f"p_accumulator_{k}", "output", "Pa", f"Pressure of accumulator {k}")
+            self.real(f"gas_volume_{k}", "output", "m3", f"Gas volume of accumulator {k}")
+            self.real(f"Q_accumulator_{k}", "output", "m3/s",
+                      f"Oil flow into accumulator {k}")
+        names += [f"{q}_{k}" for q in ("p_accumulator", "Q_accumulator", "gas_volume")
+                  for k in (1, 2)]
+        self.real("cavitation", "output", "1",
+                  "1 once any chamber (or pipe node) has reached the vapour pressure in this run")
+        self._names = names
+        self._key = None
+        self._rebuild()
+
+    # -- model construction ---------------------------------------------------------------------
+    def _parameters(self) -> tuple:
+        return (tuple(getattr(self, n) for n, _, _ in _REALS)
+                + (self.elements_per_pipe, self.network_file, self.valve_characteristic,
+                   self.max_internal_step))
+
+    def _rebuild(self):
+        """Build network and stepper from the parameters if they changed; set the outputs."""
+        key = self._parameters()
+        if key != self._key:
+            values = {n: getattr(self, n) for n, _, _ in _REALS}
+            params = HydraulicParams(**values, elements_per_pipe=self.elements_per_pipe,
+                                     network_file=self.network_file,
+                                     valve_characteristic=self.valve_characteristic)
+            net = build_network(params)
+            chambers = set(net.chamber_index)
+            wanted = {f"{w}_{s}" for w in WHEELS for s in SIDES}
+            if chambers != wanted or net.NA != 2:
+                raise ModelError(
+                    f"network_file {net.layout.source}: the FMU needs the 8 chambers "
+                    f"<wheel>_top/_bottom and 2 accumulators; it has {len(chambers)} chambers "
+                    f"(missing: {', '.join(sorted(wanted - chambers)) or 'none'}) and {net.NA} "
+                    "accumulators")
+            self.net, self.stepper = net, Stepper(net, self.max_internal_step)
+            acc = net.acc_index
+            to_acc = -(net.Dv[:, acc].T @ (net.Dv / net.R_valve[:, None]))
+            rows = [net.Fm] + [np.eye(net.N)[[net.chamber_index[f"{w}_{s}"]]]
+                               for w in WHEELS for s in SIDES]
+            self._out_matrix = np.vstack(rows + [np.eye(net.N)[acc], to_acc])
+            self._key = key
+        self.on_inputs()
+
+    def setup(self):
+        try:
+            self._rebuild()
+        except ValueError as exc:
+            raise ModelError(str(exc)) from None
+
+    def get_real(self, vrs):
+        """Before initialisation ends, outputs follow the parameters set so far (static state)."""
+        if not self._initialized and not self._guard("initialisation", self.setup):
+            raise ModelError(self._failed)
+        return super().get_real(vrs)
+
+    # -- outputs and stepping -------------------------------------------------------------------
+    def _displacements(self):
+        return (self.strut_displacement_fl, self.strut_displacement_fr,
+                self.strut_displacement_rl, self.strut_displacement_rr)
+
+    def _publish(self, p):
+        """Set all outputs from the node pressures p and the stepper's state."""
+        net = self.net
+        if net.any_nonlinear:
+            q, _ = valve_flows(net, p)
+            values = (self._out_matrix[:-2] @ p).tolist() \
+                + (-(net.Dv[:, net.acc_index].T @ q)).tolist()
+        else:
+            values = (self._out_matrix @ p).tolist()
+        values += (net.Vp - self.stepper.y[net.NL:net.N]).tolist()
+        for name, value in zip(self._names, values):
+            setattr(self, name, value)
+        self.cavitation = 1.0 if self.stepper.cavitated.any() else 0.0
+
+    def on_inputs(self):
+        try:
+            self._publish(self.stepper.pressures(self._displacements()))
+        except ValueError as exc:
+            raise ModelError(str(exc)) from None
+
+    def step(self, t, dt):
+        v = (self.strut_velocity_fl, self.strut_velocity_fr, self.strut_velocity_rl,
+             self.strut_velocity_rr)
+        try:
+            events = self.stepper.step(t, dt, self._displacements(), v)
+        except ValueError as exc:
+            raise ModelError(str(exc)) from None
+        pv = self.net.params.vapour_pressure
+        for when, node in events:
+            where = f"chamber {node}" if node in self.net.chamber_index else f"pipe node {node}"
+            self.warn(f"cavitation starts in {where} at t={when:.6g} s (pressure down to the "
+                      f"vapour pressure {pv:g} Pa)")
+        self._publish(self.stepper.pressures())

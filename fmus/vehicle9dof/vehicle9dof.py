@@ -1,0 +1,187 @@
+"""FMI 2.0 co-simulation adapter for the nine-DOF vehicle (physics in model.py).
+
+Inputs are held over a communication step; the 18 states are integrated with classical RK4 in
+substeps of at most ``max_substep``. The road velocity for the tyre damper is the backward
+difference of the ``road_z_<w>`` samples. Outputs that depend directly on inputs (tyre loads,
+slip angles, accelerations) are recomputed lazily on the first read after an input changed.
+"""
+import math
+
+from pythonfmu.default_experiment import DefaultExperiment
+
+from fmus.fmi_base import ModelError, PhysicsSlave
+from fmus.vehicle9dof.model import (
+    OUTPUT_NAMES, STATE_NAMES, WHEELS, Vehicle9DOF, VehicleInputs, VehicleParams, initial_state,
+    rk4_step, static_preloads,
+)
+
+_PARAMETERS = (  # name, unit, description
+    ("sprung_mass", "kg", "Sprung mass M_s"),
+    ("unsprung_mass", "kg", "Unsprung mass M_u of each wheel station"),
+    ("Ixx", "kg.m2", "Sprung-mass roll inertia about the x axis through its CG"),
+    ("Iyy", "kg.m2", "Sprung-mass pitch inertia about the y axis through its CG"),
+    ("Izz", "kg.m2", "Sprung-mass yaw inertia about the z axis through its CG"),
+    ("Ixz", "kg.m2", "Sprung-mass product of inertia (integral of x z dm)"),
+    ("Izz_unsprung", "kg.m2", "Yaw inertia of each unsprung mass about its own CG"),
+    ("a", "m", "Distance from the sprung-mass CG to the front axle"),
+    ("b", "m", "Distance from the sprung-mass CG to the rear axle"),
+    ("tf", "m", "Half track at the front"),
+    ("tr", "m", "Half track at the rear"),
+    ("hs", "m", "Height of the sprung-mass CG above the roll axis"),
+    ("hra", "m", "Height of the roll axis above the ground"),
+    ("spring_stiffness", "N/m", "Suspension spring stiffness K_s of each strut"),
+    ("tyre_stiffness", "N/m", "Tyre vertical stiffness K_t"),
+    ("arb_front", "N.m/rad", "Front anti-roll bar stiffness"),
+    ("arb_rear", "N.m/rad", "Rear anti-roll bar stiffness"),
+    ("roll_steer_coefficient", "1", "c_dphi: rear steer angle per roll angle (understeering)"),
+    ("camber_coefficient", "1", "c_gphi: wheel inclination angle per roll angle"),
+    ("forward_speed", "m/s", "Constant forward speed u0"),
+    ("steering_ratio", "1", "Handwheel angle / front road-wheel angle"),
+    ("tyre_damping", "N.s/m", "Tyre vertical damping C_t (assumption; the paper gives none)"),
+    ("gravity", "m/s2", "Gravitational acceleration"),
+)
+
+_BODY_OUTPUTS = (  # name, unit, description (same order as model.BODY_OUTPUTS)
+    ("roll", "rad", "Roll angle (positive = right side down)"),
+    ("roll_rate", "rad/s", "Roll rate"),
+    ("roll_accel", "rad/s2", "Roll acceleration"),
+    ("pitch", "rad", "Pitch angle (positive = nose down)"),
+    ("pitch_rate", "rad/s", "Pitch rate"),
+    ("pitch_accel", "rad/s2", "Pitch acceleration"),
+    ("bounce", "m", "Vertical displacement Z_s of the sprung-mass CG (up)"),
+    ("bounce_accel", "m/s2", "Vertical acceleration of the sprung-mass CG"),
+    ("yaw_rate", "rad/s", "Yaw rate (positive = turning left)"),
+    ("lateral_accel", "m/s2", "Lateral acceleration a_y = dv/dt + u0 r"),
+    ("lateral_velocity", "m/s", "Lateral velocity v in the vehicle frame"),
+    ("rcf", "m2/s2", "Rollover Critical Factor, paper Eq. (20) with z up"),
+)
+
+_WHEEL_OUTPUTS = (  # quantity, unit, description (same order as model.WHEEL_OUTPUTS)
+    ("strut_displacement", "m", "Strut compression (positive when wheel and body approach)"),
+    ("strut_velocity", "m/s", "Strut compression velocity"),
+    ("Fz", "N", "Tyre normal load"),
+    ("alpha", "rad", "Slip angle atan(Vcy/|Vcx|) (ISO/TNO)"),
+    ("kappa", "1", "Longitudinal slip (always 0: no wheel spin DOF)"),
+    ("gamma", "rad", "Inclination angle (positive = top leaning right)"),
+    ("Vx", "m/s", "Longitudinal contact-point speed in the wheel frame"),
+)
+
+_INPUTS = (  # quantity, unit, description
+    ("road_z", "m", "Road height under the tyre"),
+    ("strut_force", "N", "External strut force (positive pushes body and wheel apart)"),
+    ("Fx", "N", "Longitudinal tyre force in the wheel frame"),
+    ("Fy", "N", "Lateral tyre force in the wheel frame"),
+    ("Mz", "N.m", "Tyre aligning moment"),
+)
+
+# Divergence limits: state index -> (name, limit).
+_LIMITS = ((6, "roll", 1.0), (7, "pitch", 1.0), (1, "bounce", 1.0), (2, "Zu_fl", 1.0),
+           (3, "Zu_fr", 1.0), (4, "Zu_rl", 1.0), (5, "Zu_rr", 1.0), (9, "lateral_velocity", 50.0),
+           (17, "yaw_rate", 20.0))
+
+
+class vehicle9dof(PhysicsSlave):
+    author = "HIS co-simulation toolkit"
+    description = ("Nine-DOF full-car handling model: sprung body (bounce, roll about the roll "
+                   "axis, pitch), lateral and yaw motion at constant speed, four unsprung masses")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+
+    def __init__(self, **kwargs):
+        self._stale = False
+        self._start_time = 0.0
+        super().__init__(**kwargs)
+        defaults = VehicleParams()
+        for name, unit, desc in _PARAMETERS:
+            self.real(name, "parameter", unit, desc, getattr(defaults, name))
+        self.real("max_substep", "parameter", "s",
+                  "Largest RK4 step inside one communication step", 1e-3)
+        self.real("steering_wheel_angle", "input", "rad", "Handwheel angle (positive = left)", 0.0)
+        self._input_names = ["steering_wheel_angle"]
+        for q, unit, desc in _INPUTS:
+            for w in WHEELS:
+                self.real(f"{q}_{w}", "input", unit, f"{desc} at {w}", 0.0)
+                self._input_names.append(f"{q}_{w}")
+        for name, unit, desc in _BODY_OUTPUTS:
+            self.real(name, "output", unit, desc)
+        for q, unit, desc in _WHEEL_OUTPUTS:
+            for w in WHEELS:
+                self.real(f"{q}_{w}", "output", unit, f"{desc} at {w}")
+
+    # -- helpers ---------------------------------------------------------------------------------
+    def _read_inputs(self):
+        """Current input values in _input_names order, checked for finiteness."""
+        d = self.__dict__
+        values = [d[n] for n in self._input_names]
+        if not math.isfinite(sum(values)):
+            bad = next(n for n, v in zip(self._input_names, values) if not math.isfinite(v))
+            raise ModelError(f"input {bad} = {d[bad]!r} is not finite at t={self._time:.6g} s")
+        return values
+
+    def _inputs(self, values, road_zdot) -> VehicleInputs:
+        return VehicleInputs(values[0], tuple(values[1:5]), road_zdot, tuple(values[5:9]),
+                             tuple(values[9:13]), tuple(values[13:17]), tuple(values[17:21]))
+
+    def _road_rate(self, road_z) -> tuple:
+        """Backward difference of the road height since the previous step's sample."""
+        elapsed = self._time - self._road_time
+        if elapsed <= 0.0:
+            return (0.0,) * 4
+        return tuple((z - z0) / elapsed for z, z0 in zip(road_z, self._road_prev))
+
+    def _write_outputs(self, inp: VehicleInputs):
+        self.__dict__.update(zip(OUTPUT_NAMES, self.model.output_values(self.x, inp)))
+        self._stale = False
+
+    def _refresh(self):
+        values = self._read_inputs()
+        self._write_outputs(self._inputs(values, self._road_rate(values[1:5])))
+
+    # -- FMI life cycle --------------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._start_time = float(start_time)
+
+    def setup(self):
+        params = VehicleParams(**{name: float(getattr(self, name)) for name, _, _ in _PARAMETERS})
+        if not (0.0 < self.max_substep <= 1.0):
+            raise ModelError(f"max_substep = {self.max_substep!r} s is outside the allowed "
+                             "range (0, 1]")
+        self._time = self._start_time
+        values = self._read_inputs()
+        preloads = static_preloads(params, values[5:9], values[1:5])
+        self.model = Vehicle9DOF(params, preloads)
+        self.x = initial_state()
+        self._road_prev = tuple(values[1:5])
+        self._road_time = self._time
+        self._refresh()
+
+    def on_inputs(self):
+        self._read_inputs()
+        self._stale = True
+
+    def get_real(self, vrs):
+        if self._stale and self._failed is None:
+            self._guard("output update", self._refresh)
+        return super().get_real(vrs)
+
+    def step(self, t, dt):
+        self._time = t
+        values = self._read_inputs()
+        road_z = tuple(values[1:5])
+        inp = self._inputs(values, self._road_rate(road_z))
+        substeps = max(1, math.ceil(dt / self.max_substep - 1e-9))
+        x = rk4_step(self.model, self.x, inp, dt, substeps)
+        self._check_state(x, t + dt)
+        self.x = x
+        self._road_prev, self._road_time = road_z, t
+        self._time = t + dt
+        self._write_outputs(inp)
+
+    def _check_state(self, x, t):
+        if math.isfinite(sum(x)) and all(abs(x[i]) <= lim for i, _, lim in _LIMITS):
+            return
+        for i, name in enumerate(STATE_NAMES):
+            if not math.isfinite(x[i]):
+                raise ModelError(f"state diverged at t={t:.6g} s: {name} = {x[i]!r}")
+        i, name, lim = next(item for item in _LIMITS if abs(x[item[0]]) > item[2])
+        raise ModelError(f"state diverged at t={t:.6g} s: {name} = {x[i]:.6g} "
+                         f"(limit +-{lim:g})")

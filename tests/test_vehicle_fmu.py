@@ -1,0 +1,122 @@
+"""The vehicle9dof FMU: builds, validates, simulates alone, matches the physics module."""
+import shutil
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2Discard, fmi2Error
+from fmpy.validation import validate_fmu
+
+from cosim.build import build_fmu
+from cosim.master import SimulationError, simulate
+from cosim.system import Component, System
+from fmus.vehicle9dof.vehicle9dof import vehicle9dof
+from fmus.vehicle9dof.model import (
+    OUTPUT_NAMES, Vehicle9DOF, VehicleInputs, VehicleParams, initial_state, rk4_step,
+    static_preloads,
+)
+
+
+@pytest.fixture(scope="module")
+def fmu_path(fmu_dir):
+    return str(build_fmu("vehicle9dof", build_dir=fmu_dir))
+
+
+def signals(times, **columns):
+    """Input table for simulate_fmu."""
+    table = np.zeros(len(times), dtype=[("time", float)] + [(n, float) for n in columns])
+    table["time"] = times
+    for name, values in columns.items():
+        table[name] = values
+    return table
+
+
+def test_fmu_validates(fmu_path):
+    assert validate_fmu(fmu_path) == []
+    names = {v.name for v in read_model_description(fmu_path).modelVariables}
+    assert set(OUTPUT_NAMES) <= names
+    for q in ("road_z", "strut_force", "Fx", "Fy", "Mz"):
+        assert {f"{q}_{w}" for w in ("fl", "fr", "rl", "rr")} <= names
+
+
+def test_fmu_alone_stays_static_and_matches_module(fmu_path):
+    result = simulate_fmu(fmu_path, stop_time=0.5, output_interval=1e-3,
+                          output=list(OUTPUT_NAMES))
+    params = VehicleParams()
+    expected = Vehicle9DOF(params, static_preloads(params)).outputs(initial_state(),
+                                                                   VehicleInputs())
+    assert result["time"][-1] == pytest.approx(0.5)
+    for name in OUTPUT_NAMES:
+        assert np.allclose(result[name], expected[name], rtol=1e-12, atol=1e-12), name
+    assert expected["Fz_fl"] > expected["Fz_rl"] > 3000.0  # CG nearer the front axle
+
+
+def test_fmu_reproduces_module_integration(fmu_path):
+    """Prescribed tyre forces, a road ramp and a parameter change, 2 ms steps with 1 ms RK4
+    substeps: the FMU follows the module's held-input RK4 and backward-difference road rate."""
+    step, n, ramp = 2e-3, 150, 0.05
+    times = np.arange(n + 1) * step
+    fy = np.where(times >= 0.1, 800.0, 0.0)
+    table = signals(times, road_z_fl=ramp * times, Fy_fl=fy, Fy_fr=fy, Fy_rl=fy, Fy_rr=fy)
+    result = simulate_fmu(fmu_path, stop_time=n * step, output_interval=step, input=table,
+                          start_values={"max_substep": 1e-3, "arb_front": 40e3},
+                          output=list(OUTPUT_NAMES))
+    params = VehicleParams(arb_front=40e3)
+    model = Vehicle9DOF(params, static_preloads(params))
+    x = initial_state()
+    for k, t in enumerate(times[:-1]):
+        f = fy[k]
+        inp = VehicleInputs(road_z=(ramp * t, 0.0, 0.0, 0.0),
+                            road_zdot=(ramp if k else 0.0, 0.0, 0.0, 0.0), Fy=(f,) * 4)
+        x = rk4_step(model, x, inp, step, 2)
+        out = model.outputs(x, inp)
+        for name in ("roll", "roll_accel", "lateral_accel", "bounce", "Fz_fl", "alpha_rr",
+                     "strut_velocity_fl", "rcf"):
+            assert result[name][k + 1] == pytest.approx(out[name], rel=1e-9, abs=1e-12), name
+    assert result["roll"][-1] > 1e-3  # leftward tyre forces roll the body to the right
+
+
+def test_bad_parameter_fails_initialisation(fmu_path):
+    system = System([Component("vehicle", "vehicle9dof", {"sprung_mass": -1.0})], [])
+    with pytest.raises(SimulationError, match="sprung_mass = -1.0 kg is outside"):
+        simulate(system, {"vehicle9dof": fmu_path}, 0.01, 1e-3)
+
+
+def test_nan_steering_stops_with_error_naming_the_input(fmu_path, capsys):
+    md = read_model_description(fmu_path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    folder = extract(fmu_path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="car")
+    try:
+        fmu.instantiate(loggingOn=True)  # fmpy's default logger prints "[STATUS] message"
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.doStep(0.0, 1e-3)
+        fmu.setReal([vr["steering_wheel_angle"]], [float("nan")])
+        with pytest.raises(FMICallException) as failure:
+            fmu.doStep(1e-3, 1e-3)
+        assert failure.value.status in (fmi2Discard, fmi2Error)
+        errors = [line for line in capsys.readouterr().out.splitlines()
+                  if line.startswith("[ERROR]")]
+        assert errors and "steering_wheel_angle" in errors[0] and "t=0.001" in errors[0]
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_divergence_stops_with_time_and_variable():
+    """Adapter class used directly: an absurd strut force makes the state leave its bounds."""
+    car = vehicle9dof(instance_name="car")
+    car.setup_experiment(0.0, None, None)
+    car.enter_initialization_mode()
+    car.exit_initialization_mode()
+    vr = next(v.value_reference for v in car.vars.values() if v.name == "strut_force_fl")
+    car.set_real([vr], [1e7])
+    steps = [car.do_step(k * 1e-3, 1e-3) for k in range(20)]
+    assert steps[0] and not steps[-1]
+    message = car.log_queue[0].msg
+    assert "state diverged at t=" in message and "Zu_fl" in message

@@ -1,0 +1,216 @@
+"""Physics of the nine-DOF vehicle module (fmus/vehicle9dof/model.py), closed with a linear
+tyre Fy = -C alpha and linear strut dampers written here, coupled explicitly every 1 ms."""
+import dataclasses
+import math
+
+import pytest
+
+from fmus.vehicle9dof.model import (
+    N_STATES, Vehicle9DOF, VehicleInputs, VehicleParams, initial_state, rk4_step,
+    static_corner_loads, static_preloads,
+)
+
+CORNERING_STIFFNESS = 60e3  # N/rad per tyre
+DAMPING = 2000.0  # N s/m per strut (paper Table 1)
+DT = 1e-3
+MIRROR = {2: 3, 3: 2, 4: 5, 5: 4, 11: 12, 12: 11, 13: 14, 14: 13}  # left <-> right wheels
+ODD = {0, 6, 8, 9, 15, 17}  # Y, phi, psi, v, phi_dot, r change sign in the mirror image
+
+
+def simulate(params, steer, duration, strut_static=(0.0,) * 4, extra_strut=(0.0,) * 4,
+             damping=DAMPING):
+    """Run the closed loop; return the model, the state history and the last inputs."""
+    model = Vehicle9DOF(params, static_preloads(params, strut_static))
+    x = initial_state()
+    history = [x]
+    inp = VehicleInputs()
+    for k in range(round(duration / DT)):
+        swa = steer(k * DT) if callable(steer) else steer
+        _, vel = model.strut_motion(x)
+        alpha = model.tyre_kinematics(x, VehicleInputs(steering_wheel_angle=swa)).alpha
+        struts = tuple(s + e + damping * v for s, e, v in zip(strut_static, extra_strut, vel))
+        inp = VehicleInputs(steering_wheel_angle=swa, strut_force=struts,
+                            Fy=tuple(-CORNERING_STIFFNESS * a for a in alpha))
+        x = rk4_step(model, x, inp, DT)
+        history.append(x)
+    return model, history, inp
+
+
+def analytic_roll_gradient(p: VehicleParams) -> float:
+    """Steady roll per lateral acceleration [rad/(m/s^2)] of the same model at small a_y:
+    suspension roll stiffness in series with the tyres, plus geometric transfer (docs/model.md)."""
+    length = p.a + p.b
+    num, den = p.sprung_mass * p.hs, -p.sprung_mass * p.gravity * p.hs
+    for t, arb, share in ((p.tf, p.arb_front, p.b), (p.tr, p.arb_rear, p.a)):
+        k_susp = 2.0 * p.spring_stiffness * t * t + arb
+        k_tyre = 2.0 * p.tyre_stiffness * t * t
+        axle_mass = p.sprung_mass * share / length + 2.0 * p.unsprung_mass
+        num += p.hra * axle_mass * k_susp / (k_susp + k_tyre)
+        den += k_susp * k_tyre / (k_susp + k_tyre)
+    return num / den
+
+
+@pytest.fixture(scope="module")
+def params():
+    return VehicleParams()
+
+
+@pytest.fixture(scope="module")
+def cornering(params):
+    """Steady state at a small handwheel angle (a_y about 0.8 m/s^2)."""
+    model, history, inp = simulate(params, 0.1, 4.0)
+    return model, history[-1], inp
+
+
+@pytest.mark.parametrize("strut_static", [(0.0,) * 4, (106.0,) * 4])
+def test_static_equilibrium_holds_for_10_s(params, strut_static):
+    _, history, _ = simulate(params, 0.0, 10.0, strut_static=strut_static)
+    assert max(abs(v) for x in history for v in x) < 1e-9
+
+
+def test_tyres_carry_the_total_weight(params, cornering):
+    model = Vehicle9DOF(params, static_preloads(params, (106.0,) * 4))
+    fz = model.tyre_kinematics(initial_state(), VehicleInputs()).Fz
+    weight = params.total_mass * params.gravity
+    assert sum(fz) == pytest.approx(weight, rel=1e-12)
+    unsprung = params.unsprung_mass * params.gravity
+    assert fz == pytest.approx([w + unsprung for w in static_corner_loads(params)], rel=1e-12)
+    model, x, inp = cornering
+    assert sum(model.tyre_kinematics(x, inp).Fz) == pytest.approx(weight, rel=1e-9)
+
+
+def test_steady_cornering_roll_moment_balance(params, cornering):
+    """Whole car about the ground line: sum y_i Fz_i + M_s g h_s phi equals the centrifugal
+    moment of the sprung mass at h_ra + h_s and of the unsprung masses at h_ra."""
+    model, x, inp = cornering
+    fz = model.tyre_kinematics(x, inp).Fz
+    ay = params.forward_speed * x[17]
+    moment = sum(y * f for (_, y), f in zip(params.wheel_positions(), fz))
+    moment += params.sprung_mass * params.gravity * params.hs * x[6]
+    expected = -ay * (params.sprung_mass * (params.hs + params.hra)
+                      + 4 * params.unsprung_mass * params.hra)
+    assert moment == pytest.approx(expected, rel=1e-3)
+    assert fz[1] > fz[0] and fz[3] > fz[2]  # left turn loads the right (outer) wheels
+
+
+def test_steady_state_lateral_acceleration_is_u0_r(params, cornering):
+    model, x, inp = cornering
+    xd = model.derivatives(x, inp)
+    ay = xd[9] + params.forward_speed * x[17]
+    assert x[17] > 0 and ay > 0.5  # positive handwheel turns left
+    assert ay == pytest.approx(params.forward_speed * x[17], rel=1e-6)
+
+
+def test_steady_roll_gradient_matches_analytic(params, cornering):
+    model, x, inp = cornering
+    ay = params.forward_speed * x[17]
+    assert x[6] > 0  # left turn rolls the body to the right (ISO positive)
+    assert x[6] / ay == pytest.approx(analytic_roll_gradient(params), rel=0.02)
+
+
+def test_mirror_symmetric_response(params):
+    def steer(t):
+        return 0.5 * math.sin(2 * math.pi * t)
+    _, plus, _ = simulate(params, steer, 1.5)
+    _, minus, _ = simulate(params, lambda t: -steer(t), 1.5)
+    assert max(abs(v) for v in plus[-1]) > 1e-3
+    for xp, xm in zip(plus, minus):
+        for i in range(N_STATES):
+            sign = -1.0 if i in ODD else 1.0
+            assert xp[i] == pytest.approx(sign * xm[MIRROR.get(i, i)], abs=1e-13)
+
+
+def test_roll_steer_understeers(params):
+    rates = {}
+    for c in (0.0, params.roll_steer_coefficient):
+        _, history, _ = simulate(dataclasses.replace(params, roll_steer_coefficient=c), 0.5, 4.0)
+        rates[c] = history[-1][17]
+    assert rates[params.roll_steer_coefficient] < 0.99 * rates[0.0]
+
+
+def test_strut_force_pushes_body_up(params):
+    """A constant extra force F per strut lifts the body by F / K_s; tyre loads unchanged."""
+    force = 500.0
+    _, history, _ = simulate(params, 0.0, 5.0, extra_strut=(force,) * 4)
+    x = history[-1]
+    assert x[1] == pytest.approx(force / params.spring_stiffness, rel=1e-4)
+    assert max(abs(z) for z in x[2:6]) < 1e-7
+    assert abs(x[7]) < 1e-6 and abs(x[6]) < 1e-12
+
+
+def test_free_vibration_conserves_energy(params):
+    """No damping, no tyre forces, negligible speed: kinetic plus potential energy (springs,
+    anti-roll bars, tyres, gravity on the rolled CG) stays constant."""
+    p = dataclasses.replace(params, forward_speed=1e-6, tyre_damping=0.0)
+    model = Vehicle9DOF(p, static_preloads(p))
+
+    def energy(x):
+        v, pr, r = x[9], x[15], x[17]
+        kin = (0.5 * model.mass * v * v - model.ms_hs * v * pr + 0.5 * model.ix_ra * pr * pr
+               + model.mu_ab * v * r + 0.5 * model.iz_tot * r * r
+               + 0.5 * p.sprung_mass * x[10] ** 2 + 0.5 * p.Iyy * x[16] ** 2
+               + 0.5 * p.unsprung_mass * sum(w * w for w in x[11:15]))
+        c, _ = model.strut_motion(x)
+        pot = (0.5 * p.spring_stiffness * sum(ci * ci for ci in c)
+               + 0.5 * model.k_arb_f * (c[0] - c[1]) ** 2 + 0.5 * model.k_arb_r * (c[2] - c[3]) ** 2
+               + 0.5 * p.tyre_stiffness * sum(z * z for z in x[2:6])
+               - 0.5 * p.sprung_mass * p.gravity * p.hs * x[6] ** 2)
+        return kin + pot
+
+    x = initial_state()
+    x[10], x[11], x[15], x[16] = 0.02, 0.1, 0.05, 0.03
+    e0 = energy(x)
+    drift = 0.0
+    for _ in range(2000):
+        x = rk4_step(model, x, VehicleInputs(), DT)
+        drift = max(drift, abs(energy(x) / e0 - 1.0))
+    assert drift < 1e-4
+
+
+def test_tyre_kinematics_conventions(params):
+    model = Vehicle9DOF(params, static_preloads(params))
+    steer = 0.16  # handwheel left -> 0.01 rad road-wheel angle
+    x = initial_state()
+    x[6] = 0.02  # body rolled right
+    tk = model.tyre_kinematics(x, VehicleInputs(steering_wheel_angle=steer))
+    delta_f = steer / params.steering_ratio
+    delta_r = params.roll_steer_coefficient * x[6]
+    # Straight running: slip angle is minus the steer angle (force to the left for PKY1 < 0).
+    assert tk.alpha == pytest.approx([-delta_f, -delta_f, -delta_r, -delta_r], rel=1e-12)
+    assert tk.Vx[0] == pytest.approx(params.forward_speed * math.cos(delta_f), rel=1e-12)
+    assert tk.gamma == pytest.approx([params.camber_coefficient * x[6]] * 4, rel=1e-12)
+    assert tk.kappa == (0.0,) * 4
+    # Lift-off: a wheel over a 0.5 m hole carries no load.
+    fz = model.tyre_kinematics(initial_state(), VehicleInputs(road_z=(-0.5, 0.0, 0.0, 0.0))).Fz
+    assert fz[0] == 0.0 and fz[1] > 0.0
+
+
+def test_tyre_force_rotation_and_yaw_lever_arms(params):
+    """A force along a steered wheel equals its body-frame components on a straight wheel, and
+    a forward push on the left side yaws the car like an aligning moment of -tf Fx."""
+    model = Vehicle9DOF(params, static_preloads(params))
+    x = initial_state()
+    force, steer = 1000.0, 3.2
+    delta = steer / params.steering_ratio
+    steered = model.derivatives(x, VehicleInputs(steering_wheel_angle=steer,
+                                                 Fx=(force, 0.0, 0.0, 0.0)))
+    straight = model.derivatives(x, VehicleInputs(Fx=(force * math.cos(delta), 0.0, 0.0, 0.0),
+                                                  Fy=(force * math.sin(delta), 0.0, 0.0, 0.0)))
+    assert steered == pytest.approx(straight, rel=1e-12, abs=1e-15)
+    push = model.derivatives(x, VehicleInputs(Fx=(force, 0.0, 0.0, 0.0)))
+    moment = model.derivatives(x, VehicleInputs(Mz=(-params.tf * force, 0.0, 0.0, 0.0)))
+    assert push == pytest.approx(moment, rel=1e-12, abs=1e-15)
+    assert push[17] < 0.0
+
+
+@pytest.mark.parametrize("name, value", [
+    ("sprung_mass", -1350.0), ("unsprung_mass", 0.0), ("Ixx", -1.0), ("tyre_stiffness", 0.0),
+    ("hs", -0.1), ("forward_speed", 0.0), ("steering_ratio", -16.0), ("tyre_damping", -1.0),
+    ("Ixz", 1000.0), ("roll_steer_coefficient", float("nan")),
+])
+def test_bad_parameters_raise_clear_errors(name, value):
+    with pytest.raises(ValueError) as err:
+        VehicleParams(**{name: value})
+    message = str(err.value)
+    assert message.startswith(f"{name} = {value!r}") and "range" in message
+    assert "\n" not in message
