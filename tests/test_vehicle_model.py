@@ -7,7 +7,7 @@ import pytest
 
 from fmus.vehicle9dof.model import (
     N_STATES, Vehicle9DOF, VehicleInputs, VehicleParams, initial_state, rk4_step,
-    static_corner_loads, static_preloads,
+    static_corner_loads, static_preloads, steady_roll_gradient,
 )
 
 CORNERING_STIFFNESS = 60e3  # N/rad per tyre
@@ -34,20 +34,6 @@ def simulate(params, steer, duration, strut_static=(0.0,) * 4, extra_strut=(0.0,
         x = rk4_step(model, x, inp, DT)
         history.append(x)
     return model, history, inp
-
-
-def analytic_roll_gradient(p: VehicleParams) -> float:
-    """Steady roll per lateral acceleration [rad/(m/s^2)] of the same model at small a_y:
-    suspension roll stiffness in series with the tyres, plus geometric transfer (docs/model.md)."""
-    length = p.a + p.b
-    num, den = p.sprung_mass * p.hs, -p.sprung_mass * p.gravity * p.hs
-    for t, arb, share in ((p.tf, p.arb_front, p.b), (p.tr, p.arb_rear, p.a)):
-        k_susp = 2.0 * p.spring_stiffness * t * t + arb
-        k_tyre = 2.0 * p.tyre_stiffness * t * t
-        axle_mass = p.sprung_mass * share / length + 2.0 * p.unsprung_mass
-        num += p.hra * axle_mass * k_susp / (k_susp + k_tyre)
-        den += k_susp * k_tyre / (k_susp + k_tyre)
-    return num / den
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +91,7 @@ def test_steady_roll_gradient_matches_analytic(params, cornering):
     model, x, inp = cornering
     ay = params.forward_speed * x[17]
     assert x[6] > 0  # left turn rolls the body to the right (ISO positive)
-    assert x[6] / ay == pytest.approx(analytic_roll_gradient(params), rel=0.02)
+    assert x[6] / ay == pytest.approx(steady_roll_gradient(params), rel=0.02)
 
 
 def test_mirror_symmetric_response(params):

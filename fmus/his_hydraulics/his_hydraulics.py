@@ -3,6 +3,8 @@
 Same interface as fmus/conventional_damper (strut displacement and velocity in, strut force
 out) plus the circuit's pressures, accumulator states and a cavitation flag.
 """
+import math
+
 import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 
@@ -130,9 +132,13 @@ class his_hydraulics(PhysicsSlave):
             raise ModelError(str(exc)) from None
 
     def get_real(self, vrs):
-        """Before initialisation ends, outputs follow the parameters set so far (static state)."""
-        if not self._initialized and not self._guard("initialisation", self.setup):
-            raise ModelError(self._failed)
+        """Before initialisation ends, outputs follow the parameters set so far (static state);
+        after an error (logged with fmi2Error) they are NaN."""
+        if not self._initialized and self._failed is None:
+            self._guard("initialisation", self.setup)
+        if self._failed is not None:
+            for name in self._names + ["cavitation"]:
+                setattr(self, name, math.nan)
         return super().get_real(vrs)
 
     # -- outputs and stepping -------------------------------------------------------------------

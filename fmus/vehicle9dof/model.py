@@ -146,6 +146,20 @@ def static_preloads(params: VehicleParams, static_strut_forces=(0.0,) * 4,
     return Preloads(spring, tyre)
 
 
+def steady_roll_gradient(p: VehicleParams) -> float:
+    """Steady roll per lateral acceleration [rad/(m/s^2)] of the same model at small a_y:
+    suspension roll stiffness in series with the tyres, plus geometric transfer (docs/model.md, section 7)."""
+    length = p.a + p.b
+    num, den = p.sprung_mass * p.hs, -p.sprung_mass * p.gravity * p.hs
+    for t, arb, share in ((p.tf, p.arb_front, p.b), (p.tr, p.arb_rear, p.a)):
+        k_susp = 2.0 * p.spring_stiffness * t * t + arb
+        k_tyre = 2.0 * p.tyre_stiffness * t * t
+        axle_mass = p.sprung_mass * share / length + 2.0 * p.unsprung_mass
+        num += p.hra * axle_mass * k_susp / (k_susp + k_tyre)
+        den += k_susp * k_tyre / (k_susp + k_tyre)
+    return num / den
+
+
 class VehicleInputs(NamedTuple):
     """Inputs held over a step: handwheel angle [rad]; per wheel (WHEELS order) road height [m]
     and its rate [m/s], strut force [N] (positive pushes body and wheel apart), tyre forces
