@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -221,14 +222,12 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
         raise SimulationError(f"stop time = {stop_time!r} s must be positive")
     n_steps = max(1, math.ceil(stop_time / step - 1e-9))
     log = [] if log is None else log
-    tmp = Path(tempfile.mkdtemp(prefix="cosim_"))
     instances: dict[str, FmuInstance] = {}
     try:
         unzipped = {}
         for comp in system.components:
             if comp.fmu not in unzipped:
-                path = fmus[comp.fmu]
-                unzipdir = extract(str(path), unzipdir=str(tmp / comp.fmu))
+                unzipdir = unpack(Path(fmus[comp.fmu]))
                 unzipped[comp.fmu] = (unzipdir, read_model_description(unzipdir))
             unzipdir, md = unzipped[comp.fmu]
             instances[comp.name] = FmuInstance(comp.name, unzipdir, md, log)
@@ -250,7 +249,23 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
     finally:
         for inst in instances.values():
             inst.free()
-        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def unpack(fmu: Path) -> str:
+    """Extract ``fmu`` once beside itself and keep it: the Python modules an FMU imports stay
+    cached in this process, so their files must outlive the run (and serve the next one)."""
+    stat = fmu.stat()
+    stamp = f"{stat.st_size} {stat.st_mtime_ns}"
+    folder = fmu.parent / f".{fmu.stem}.unpacked"
+    stamp_file = folder / ".stamp"
+    if not (stamp_file.is_file() and stamp_file.read_text() == stamp):
+        tmp = Path(tempfile.mkdtemp(prefix=f".{fmu.stem}.", dir=fmu.parent))
+        extract(str(fmu), unzipdir=str(tmp))
+        (tmp / ".stamp").write_text(stamp)
+        if folder.exists():
+            shutil.rmtree(folder)
+        os.replace(tmp, folder)
+    return str(folder)
 
 
 def _initialise(system: System, instances: dict[str, FmuInstance], links: list[Link],

@@ -1,5 +1,6 @@
 """FMI 2.0 co-simulation adapter for one Magic Formula tyre (physics: model.py, reader: tir.py)."""
 import math
+from pathlib import Path
 
 from pythonfmu.default_experiment import DefaultExperiment
 
@@ -36,7 +37,7 @@ class tyre_mf(PhysicsSlave):
 
     def setup(self):
         try:
-            props = read_tir(self.tir_file or DEFAULT_TIR)
+            props = read_tir(self.tir_file or self._default_tir())
             self.tyre = MagicFormula(props, self.side)
         except ValueError as exc:
             raise ModelError(str(exc)) from None
@@ -44,6 +45,15 @@ class tyre_mf(PhysicsSlave):
             self.warn(message)
         self._last = None
         self.on_inputs()
+
+    def _default_tir(self):
+        """The shipped file in this instance's own resources (the module may have been
+        imported from another FMU's copy, or from the project)."""
+        if self.resources:
+            path = Path(self.resources) / "fmus" / "tyre_mf" / DEFAULT_TIR.name
+            if path.is_file():
+                return path
+        return DEFAULT_TIR
 
     def on_inputs(self):
         inputs = (self.Fz, self.kappa, self.alpha, self.gamma, self.Vx)
