@@ -24,21 +24,30 @@ def _positive(text: str) -> float:
     return value
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Show defaults, except where there is none to show."""
+
+    def _get_help_string(self, action):
+        if action.default is None:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m cosim",
         description="Co-simulate a 9-DOF car with Magic Formula tyres and an HIS or "
                     "conventional suspension, all as FMI 2.0 FMUs.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=_HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     build = sub.add_parser("build", help="build every FMU into build/fmus (only stale ones)",
-                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                           formatter_class=_HelpFormatter)
     build.add_argument("--force", action="store_true", help="rebuild even if up to date")
     build.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
                        help="where the .fmu files go")
     for name, factory in SCENARIOS.items():
         p = sub.add_parser(name, help=(factory.__doc__ or "").splitlines()[0],
-                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                           formatter_class=_HelpFormatter)
         p.add_argument("--suspension", choices=sorted(SUSPENSIONS), default="conventional",
                        help="suspension fitted to the car")
         p.add_argument("--out", type=Path, default=Path("results"),

@@ -70,7 +70,8 @@ class FmuInstance:
 
     def errors(self) -> str:
         """The error messages this instance logged, joined on one line."""
-        msgs = [r.message for r in self._log if r.instance == self.name
+        prefix = f"{self.name}: "
+        msgs = [r.message.removeprefix(prefix) for r in self._log if r.instance == self.name
                 and r.status in ("error", "fatal", "discard")]
         return "; ".join(dict.fromkeys(msgs)) or "no message from the FMU"
 

@@ -3,8 +3,8 @@
 ROS2 (Verwer et al. 1999, gamma = 1 + 1/sqrt(2)) is L-stable with the exact Jacobian and of
 order 2 for any Jacobian approximation (a W-method); the explicit time derivative of the
 chamber pressures (pistons moving) enters both stages, which keeps it second order for the
-stiff chamber/valve modes too. One step costs two function evaluations, two solves and at most
-one LU of the 36x36 iteration matrix, which is reused while the Jacobian barely changes.
+stiff chamber/valve modes too. One step costs two function evaluations, one LU of the 36x36
+iteration matrix and two solves.
 A step is halved when its result is invalid (gas volume gone, a node without oil, pressure
 above max_pressure) or when a node's stiffness changed during it by more than the step can
 follow (cavitation onset or collapse, a chamber close to its end stop); see docs/hydraulics.md.
@@ -24,7 +24,6 @@ from fmus.his_hydraulics.network import WHEELS
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 MAX_HALVINGS = 12          # smallest substep: max_step / 4096
 STIFFNESS_CHANGE = 1.0     # halve a step when h * (change of a node's rate) exceeds this
-JACOBIAN_REUSE = 0.02      # keep the LU while the scaled Jacobian columns moved less than this
 
 
 class Stepper:
@@ -63,7 +62,6 @@ class Stepper:
             self.DvnT_s = self.Dvn.T / self.sN[:, None]
         self.cavitated = np.zeros(net.NL, dtype=bool)
         self._mats: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._lu = None            # (h, scaled Jacobian columns used, lu, piv)
         self._ev = None            # evaluation of y at the strut compressions _ev_x
         self._ev_x: tuple | None = None
 
@@ -158,20 +156,14 @@ class Stepper:
         return mats
 
     def _factor(self, h, ev0):
-        """LU of W = I - gamma*h*J (scaled), reused while J's columns barely move."""
-        cols = ev0[1] * self.sN
-        if ev0[4] is not None:
-            cols = np.concatenate((cols, ev0[4][1] * self.Rn))
-        lu = self._lu
-        if lu is not None and lu[0] == h and np.abs(cols - lu[1]).max() < JACOBIAN_REUSE:
-            return lu[2], lu[3]
+        """LU of the scaled iteration matrix W = I - gamma*h*J at the step start."""
         N = self.N
-        W = self.I - self._matrices(h)[1] * np.concatenate((cols[:N], self.sQ))[None, :]
+        cols = ev0[1] * self.sN
+        W = self.I - self._matrices(h)[1] * np.concatenate((cols, self.sQ))[None, :]
         if ev0[4] is not None:
             W[:N, :N] += (GAMMA * h) * (self.DvnT_s @ (ev0[4][1][:, None] * self.Dvn
-                                                       * cols[None, :N]))
+                                                       * cols[None, :]))
         lu, piv, _ = dgetrf(W, overwrite_a=True)
-        self._lu = (h, cols, lu, piv)
         return lu, piv
 
     def _ros2(self, y, ev0, x1, dVCv, h):
