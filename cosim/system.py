@@ -62,7 +62,8 @@ def vehicle_system(suspension: str, vehicle: dict | None = None, tyre: dict | No
         Component("vehicle", "vehicle9dof", dict(vehicle or {})),
     ]
     c = Connection
-    connections = [c("manoeuvre", "steering_wheel_angle", "vehicle", "steering_wheel_angle")]
+    connections = [c("manoeuvre", "steering_wheel_angle", "vehicle", "steering_wheel_angle"),
+                   c("vehicle", "roll_rate", "manoeuvre", "roll_rate")]
     for w in WHEELS:
         tyre_name = f"tyre_{w}"
         connections += [

@@ -1,11 +1,7 @@
 """The vehicle9dof FMU: builds, validates, simulates alone, matches the physics module."""
-import shutil
-
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2Discard, fmi2Error
+from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from cosim.build import build_fmu
@@ -83,29 +79,25 @@ def test_bad_parameter_fails_initialisation(fmu_path):
         simulate(system, {"vehicle9dof": fmu_path}, 0.01, 1e-3)
 
 
-def test_nan_steering_stops_with_error_naming_the_input(fmu_path, capsys):
-    md = read_model_description(fmu_path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    folder = extract(fmu_path)
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="car")
-    try:
-        fmu.instantiate(loggingOn=True)  # fmpy's default logger prints "[STATUS] message"
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        fmu.doStep(0.0, 1e-3)
-        fmu.setReal([vr["steering_wheel_angle"]], [float("nan")])
-        with pytest.raises(FMICallException) as failure:
-            fmu.doStep(1e-3, 1e-3)
-        assert failure.value.status in (fmi2Discard, fmi2Error)
-        errors = [line for line in capsys.readouterr().out.splitlines()
-                  if line.startswith("[ERROR]")]
-        assert errors and "steering_wheel_angle" in errors[0] and "t=0.001" in errors[0]
-        fmu.terminate()
-    finally:
-        fmu.freeInstance()
-        shutil.rmtree(folder, ignore_errors=True)
+def test_nan_steering_is_an_error_before_the_run(fmu_path):
+    system = System([Component("vehicle", "vehicle9dof",
+                               {"steering_wheel_angle": float("nan")})], [])
+    with pytest.raises(SimulationError, match=r"vehicle: initialisation failed: input "
+                                              r"steering_wheel_angle = nan is not finite"):
+        simulate(system, {"vehicle9dof": fmu_path}, 0.01, 1e-3)
+
+
+def test_nan_steering_during_the_run_stops_with_time_and_input():
+    car = vehicle9dof(instance_name="car")
+    car.setup_experiment(0.0, None, None)
+    car.enter_initialization_mode()
+    car.exit_initialization_mode()
+    assert car.do_step(0.0, 1e-3)
+    vr = next(v.value_reference for v in car.vars.values() if v.name == "steering_wheel_angle")
+    car.set_real([vr], [float("nan")])
+    assert not car.do_step(1e-3, 1e-3)
+    message = car.log_queue[-1].msg
+    assert "steering_wheel_angle" in message and "t=0.001" in message
 
 
 def test_divergence_stops_with_time_and_variable():

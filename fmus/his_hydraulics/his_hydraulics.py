@@ -91,7 +91,7 @@ class his_hydraulics(PhysicsSlave):
                   "1 once any chamber (or pipe node) has reached the vapour pressure in this run")
         self._names = names
         self._key = None
-        self._rebuild()
+        self.setup()
 
     # -- model construction ---------------------------------------------------------------------
     def _parameters(self) -> tuple:
@@ -100,7 +100,7 @@ class his_hydraulics(PhysicsSlave):
                    self.max_internal_step))
 
     def _rebuild(self):
-        """Build network and stepper from the parameters if they changed; set the outputs."""
+        """Build network, stepper and output matrix from the parameters if they changed."""
         key = self._parameters()
         if key != self._key:
             values = {n: getattr(self, n) for n, _, _ in _REALS}
@@ -123,17 +123,19 @@ class his_hydraulics(PhysicsSlave):
                                for w in WHEELS for s in SIDES]
             self._out_matrix = np.vstack(rows + [np.eye(net.N)[acc], to_acc])
             self._key = key
-        self.on_inputs()
 
     def setup(self):
+        """(Re)build if parameters changed and start from rest at the current displacements."""
         try:
             self._rebuild()
+            self.stepper.reset(self._displacements())
         except ValueError as exc:
             raise ModelError(str(exc)) from None
+        self.on_inputs()
 
     def get_real(self, vrs):
-        """Before initialisation ends, outputs follow the parameters set so far (static state);
-        after an error (logged with fmi2Error) they are NaN."""
+        """Before initialisation ends, outputs are those of rest for the parameters and
+        displacements set so far; after an error (logged with fmi2Error) they are NaN."""
         if not self._initialized and self._failed is None:
             self._guard("initialisation", self.setup)
         if self._failed is not None:

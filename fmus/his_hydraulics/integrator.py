@@ -36,7 +36,6 @@ class Stepper:
         self.net, self.max_step = net, max_step
         prm = net.params
         self.NL, self.N = net.NL, net.N
-        self.y = static_state(net)
         self.s = state_scale(net)
         self.sN, self.sQ = self.s[:net.N], self.s[net.N:]
         self.Ft = net.F / self.s[:, None]          # d(y/s)/dt = Ft @ z,  z = [p, Q]
@@ -60,8 +59,14 @@ class Stepper:
             m = net.nonlinear
             self.Dvn, self.Rn, self.on = net.Dv[m], net.R_valve[m], net.orient[m]
             self.DvnT_s = self.Dvn.T / self.sN[:, None]
-        self.cavitated = np.zeros(net.NL, dtype=bool)
         self._mats: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.reset()
+
+    def reset(self, strut_x=(0.0, 0.0, 0.0, 0.0)) -> None:
+        """Start again from rest at strut compressions ``strut_x`` (every pressure P)."""
+        self.check_strokes(strut_x, math.nan)
+        self.y = static_state(self.net, strut_x)
+        self.cavitated = np.zeros(self.net.NL, dtype=bool)
         self._ev = None            # evaluation of y at the strut compressions _ev_x
         self._ev_x: tuple | None = None
 
@@ -151,7 +156,7 @@ class Stepper:
         if mats is None:
             if len(self._mats) > 32:
                 self._mats.clear()
-            mats = self._mats[h] = (h * self.Ft, (GAMMA * h) * self.Ft,
+            mats = self._mats[h] = (h * self.Ft, (GAMMA * h) * self.Ft.T,
                                     (GAMMA * h * h) * self.Ft[:, :self.NL])
         return mats
 
@@ -159,11 +164,12 @@ class Stepper:
         """LU of the scaled iteration matrix W = I - gamma*h*J at the step start."""
         N = self.N
         cols = ev0[1] * self.sN
-        W = self.I - self._matrices(h)[1] * np.concatenate((cols, self.sQ))[None, :]
+        # W is built transposed in C order, i.e. in the Fortran order LAPACK factors in place
+        WT = self.I - self._matrices(h)[1] * np.concatenate((cols, self.sQ))[:, None]
         if ev0[4] is not None:
-            W[:N, :N] += (GAMMA * h) * (self.DvnT_s @ (ev0[4][1][:, None] * self.Dvn
-                                                       * cols[None, :]))
-        lu, piv, _ = dgetrf(W, overwrite_a=True)
+            WT[:N, :N] += (GAMMA * h) * (self.DvnT_s @ (ev0[4][1][:, None] * self.Dvn
+                                                        * cols[None, :])).T
+        lu, piv, _ = dgetrf(WT.T, overwrite_a=True)
         return lu, piv
 
     def _ros2(self, y, ev0, x1, dVCv, h):

@@ -254,9 +254,11 @@ def build_network(params: HydraulicParams, layout: Layout | None = None) -> Netw
     return Network(params, layout if layout is not None else load_layout(params.network_file))
 
 
-def static_state(net: Network) -> np.ndarray:
-    """Rest state: every pressure P, no flow (accumulator gas at P by the adiabatic law)."""
+def static_state(net: Network, strut_x=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+    """Rest state at strut compressions ``strut_x``: every pressure P, no flow (accumulator
+    gas at P by the adiabatic law)."""
     y = np.zeros(net.n)
+    y[:net.NL] = net.Vx @ np.asarray(strut_x, dtype=float)
     y[net.NL:net.N] = net.Vp - net.Vg0
     return y
 

@@ -1,11 +1,19 @@
 """Time signals of the standard manoeuvres: handwheel angle and road height under each wheel.
 
-Fishhook (NHTSA style, NOTES.md): straight running until ``start_time``, handwheel to
-``+amplitude`` at ``steering_rate``, ``dwell``, to ``-amplitude`` at the same rate, hold for
-``hold``, back to zero. Step steer (ISO 7401): from ``start_time`` the handwheel goes to
-``amplitude`` at ``steering_rate`` and stays there. Half-sine bump: height ``h*sin(pi*s/L)``
-for 0 <= s <= L, where s is the distance a wheel has travelled past the bump's start; the front
-wheel reaches it at ``start_time``, the rear wheel ``wheelbase/speed`` later.
+- ``fishhook`` (NHTSA style, NOTES.md): straight running until ``start_time``, handwheel to
+  ``+amplitude`` at ``steering_rate``, ``dwell``, to ``-amplitude`` at the same rate, hold for
+  ``hold``, back to zero.
+- ``fishhook_closed_loop`` (NHTSA's roll-rate feedback): as the fishhook, but the counter-steer
+  starts when the roll rate, after the first steer, falls below ``roll_rate_threshold``
+  (1.5 deg/s); ``dwell`` is then only an upper bound.
+- ``step_steer`` (ISO 7401): from ``start_time`` the handwheel goes to ``amplitude`` at
+  ``steering_rate`` and stays there.
+- ``sine_with_dwell`` (FMVSS 126): ``amplitude*sin(2*pi*f*t)``; at the second peak (3/4 of the
+  period) the handwheel is held for ``dwell``, then the last quarter period brings it back to 0.
+- ``bump``: half-sine ``h*sin(pi*s/L)`` for 0 <= s <= L, s being the distance a wheel has
+  travelled past the bump's start; the front wheel reaches it at ``start_time``, the rear wheel
+  ``wheelbase/speed`` later.
+A negative amplitude mirrors every steering manoeuvre (first steer to the right).
 """
 from __future__ import annotations
 
@@ -13,7 +21,8 @@ import math
 from dataclasses import dataclass
 
 WHEELS = ("fl", "fr", "rl", "rr")
-SCENARIOS = ("straight", "fishhook", "step_steer", "bump")
+SCENARIOS = ("straight", "fishhook", "fishhook_closed_loop", "step_steer", "sine_with_dwell",
+             "bump")
 BUMP_SIDES = ("left", "right", "both")
 
 
@@ -24,10 +33,12 @@ class ManoeuvreParams:
     scenario: str = "fishhook"
     forward_speed: float = 75.0 / 3.6      # m/s, used to place the bump under each wheel
     start_time: float = 1.0                # s, steering starts / front wheel reaches the bump
-    handwheel_amplitude: float = math.radians(270.0)  # rad, fishhook and step steer
-    steering_rate: float = math.radians(720.0)        # rad/s
-    dwell: float = 0.25                    # s, at +amplitude
-    hold: float = 3.0                      # s, at -amplitude
+    handwheel_amplitude: float = math.radians(270.0)  # rad, every steering manoeuvre
+    steering_rate: float = math.radians(720.0)        # rad/s, fishhook and step steer
+    dwell: float = 0.25                    # s, at the first peak (fishhook) / second (sine)
+    hold: float = 3.0                      # s, at -amplitude (fishhook)
+    roll_rate_threshold: float = math.radians(1.5)    # rad/s, closed-loop fishhook
+    frequency: float = 0.7                 # Hz, sine with dwell
     bump_height: float = 0.08              # m
     bump_length: float = 1.0               # m (assumption, NOTES.md)
     bump_side: str = "left"
@@ -37,29 +48,34 @@ class ManoeuvreParams:
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario = {self.scenario!r} is not one of {', '.join(SCENARIOS)}")
         if self.bump_side not in BUMP_SIDES:
-            raise ValueError(f"bump_side = {self.bump_side!r} is not one of {', '.join(BUMP_SIDES)}")
-        _check_range("forward_speed", self.forward_speed, 0.1, 100.0, "m/s")
-        _check_range("start_time", self.start_time, 0.0, 1e4, "s")
-        _check_range("handwheel_amplitude", self.handwheel_amplitude, -4 * math.pi, 4 * math.pi,
-                     "rad")
-        _check_range("steering_rate", self.steering_rate, 1e-3, 100.0, "rad/s")
-        _check_range("dwell", self.dwell, 0.0, 1e3, "s")
-        _check_range("hold", self.hold, 0.0, 1e3, "s")
-        _check_range("bump_height", self.bump_height, -0.5, 0.5, "m")
-        _check_range("bump_length", self.bump_length, 0.01, 100.0, "m")
-        _check_range("wheelbase", self.wheelbase, 0.5, 20.0, "m")
+            raise ValueError(f"bump_side = {self.bump_side!r} is not one of "
+                             f"{', '.join(BUMP_SIDES)}")
+        check_range("forward_speed", self.forward_speed, 0.1, 100.0, "m/s")
+        check_range("start_time", self.start_time, 0.0, 1e4, "s")
+        check_range("handwheel_amplitude", self.handwheel_amplitude, -4 * math.pi, 4 * math.pi,
+                    "rad")
+        check_range("steering_rate", self.steering_rate, 1e-3, 100.0, "rad/s")
+        check_range("dwell", self.dwell, 0.0, 1e3, "s")
+        check_range("hold", self.hold, 0.0, 1e3, "s")
+        check_range("roll_rate_threshold", self.roll_rate_threshold, 0.0, 10.0, "rad/s")
+        check_range("frequency", self.frequency, 0.01, 10.0, "Hz")
+        check_range("bump_height", self.bump_height, -0.5, 0.5, "m")
+        check_range("bump_length", self.bump_length, 0.01, 100.0, "m")
+        check_range("wheelbase", self.wheelbase, 0.5, 20.0, "m")
 
 
-def _check_range(name: str, value: float, low: float, high: float, unit: str) -> None:
+def check_range(name: str, value: float, low: float, high: float, unit: str) -> None:
+    """One-line error naming the parameter, its value and the allowed range (NaN fails)."""
     if not (low <= value <= high):
         raise ValueError(f"{name} = {value!r} {unit} is outside the allowed range [{low}, {high}]")
 
 
-def fishhook_breakpoints(p: ManoeuvreParams) -> list[tuple[float, float]]:
+def fishhook_breakpoints(p: ManoeuvreParams, dwell: float | None = None
+                         ) -> list[tuple[float, float]]:
     """(time, handwheel angle) corners of the piecewise-linear fishhook."""
     ramp = abs(p.handwheel_amplitude) / p.steering_rate
     t1 = p.start_time + ramp
-    t2 = t1 + p.dwell
+    t2 = t1 + (p.dwell if dwell is None else dwell)
     t3 = t2 + 2.0 * ramp
     t4 = t3 + p.hold
     t5 = t4 + ramp
@@ -67,20 +83,61 @@ def fishhook_breakpoints(p: ManoeuvreParams) -> list[tuple[float, float]]:
     return [(p.start_time, 0.0), (t1, a), (t2, a), (t3, -a), (t4, -a), (t5, 0.0)]
 
 
-def handwheel_angle(p: ManoeuvreParams, t: float) -> float:
-    """Handwheel angle [rad] at time t (positive steers left)."""
-    if p.scenario == "step_steer":
-        a = p.handwheel_amplitude
-        return math.copysign(min(max(t - p.start_time, 0.0) * p.steering_rate, abs(a)), a)
-    if p.scenario != "fishhook":
-        return 0.0
-    points = fishhook_breakpoints(p)
+def _piecewise_linear(points: list[tuple[float, float]], t: float) -> float:
     if t <= points[0][0] or t >= points[-1][0]:
         return 0.0
     for (ta, ya), (tb, yb) in zip(points, points[1:]):
         if t <= tb:
             return ya + (yb - ya) * (t - ta) / (tb - ta) if tb > ta else yb
     return 0.0
+
+
+def sine_with_dwell(p: ManoeuvreParams, t: float) -> float:
+    """FMVSS 126 handwheel angle: 3/4 sine period, dwell at the second peak, last 1/4."""
+    s = t - p.start_time
+    period = 1.0 / p.frequency
+    if s <= 0.0:
+        return 0.0
+    if s < 0.75 * period:
+        return p.handwheel_amplitude * math.sin(2.0 * math.pi * p.frequency * s)
+    if s < 0.75 * period + p.dwell:
+        return -p.handwheel_amplitude
+    s -= p.dwell
+    if s < period:
+        return p.handwheel_amplitude * math.sin(2.0 * math.pi * p.frequency * s)
+    return 0.0
+
+
+def handwheel_angle(p: ManoeuvreParams, t: float, dwell: float | None = None) -> float:
+    """Handwheel angle [rad] at time t (positive steers left); ``dwell`` overrides the fishhook
+    dwell (the closed-loop fishhook decides it during the run)."""
+    if p.scenario == "step_steer":
+        a = p.handwheel_amplitude
+        return math.copysign(min(max(t - p.start_time, 0.0) * p.steering_rate, abs(a)), a)
+    if p.scenario in ("fishhook", "fishhook_closed_loop"):
+        return _piecewise_linear(fishhook_breakpoints(p, dwell), t)
+    if p.scenario == "sine_with_dwell":
+        return sine_with_dwell(p, t)
+    return 0.0
+
+
+class ClosedLoopDwell:
+    """NHTSA roll-rate feedback: the dwell of the fishhook ends when the roll rate (signed in the
+    direction of the first steer) falls below the threshold after the handwheel reached its
+    first peak, and at the latest after ``p.dwell``."""
+
+    def __init__(self, p: ManoeuvreParams):
+        self.p = p
+        self.peak_time = fishhook_breakpoints(p, 0.0)[1][0]
+        self.dwell: float | None = None
+
+    def update(self, t: float, roll_rate: float) -> float:
+        """Dwell to use at time t, given the roll rate measured at t."""
+        if self.dwell is None and t >= self.peak_time:
+            sign = math.copysign(1.0, self.p.handwheel_amplitude)
+            if sign * roll_rate < self.p.roll_rate_threshold or t - self.peak_time >= self.p.dwell:
+                self.dwell = min(t - self.peak_time, self.p.dwell)
+        return self.dwell if self.dwell is not None else max(t - self.peak_time, 0.0) + 1.0
 
 
 def _bump(p: ManoeuvreParams, s: float) -> tuple[float, float]:
@@ -109,11 +166,13 @@ def road(p: ManoeuvreParams, t: float) -> tuple[list[float], list[float]]:
 
 
 def end_time(p: ManoeuvreParams) -> float:
-    """Time at which the manoeuvre's input is over."""
-    if p.scenario == "fishhook":
+    """Time at which the manoeuvre's input is over (closed loop: at the latest)."""
+    if p.scenario in ("fishhook", "fishhook_closed_loop"):
         return fishhook_breakpoints(p)[-1][0]
     if p.scenario == "bump":
         return p.start_time + (p.wheelbase + p.bump_length) / p.forward_speed
     if p.scenario == "step_steer":
         return p.start_time + abs(p.handwheel_amplitude) / p.steering_rate
+    if p.scenario == "sine_with_dwell":
+        return p.start_time + 1.0 / p.frequency + p.dwell
     return p.start_time

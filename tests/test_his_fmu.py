@@ -1,0 +1,110 @@
+"""The built his_hydraulics FMU: valid, runs under fmpy alone, reports physics errors."""
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from cosim.build import build_fmu
+from fmus.his_hydraulics.model import HydraulicParams
+
+P0 = HydraulicParams()
+STATIC_FORCE = P0.mean_pressure * (P0.area_top - P0.area_bottom)
+CHAMBERS = [f"p_{s}_{w}" for w in ("fl", "fr", "rl", "rr") for s in ("top", "bottom")]
+
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory):
+    return str(build_fmu("his_hydraulics", build_dir=tmp_path_factory.mktemp("his_fmu")))
+
+
+def run(fmu, **kwargs):
+    """simulate_fmu with the FMU's log captured as (status, message) pairs."""
+    log = []
+
+    def logger(env, instance, status, category, message):
+        log.append((status, message.decode()))
+
+    try:
+        result = simulate_fmu(fmu, step_size=1e-3, logger=logger, debug_logging=True, **kwargs)
+    except Exception:  # fmpy raises on an error status; the log tells why
+        result = None
+    return result, log
+
+
+def test_fmu_is_valid(fmu):
+    assert validate_fmu(fmu) == []
+
+
+def test_fmu_alone_keeps_static_pressures(fmu):
+    r, log = run(fmu, stop_time=0.2)
+    assert not [m for s, m in log if s >= 2]
+    for name in CHAMBERS + ["p_accumulator_1", "p_accumulator_2"]:
+        assert r[name] == pytest.approx(P0.mean_pressure, rel=1e-12)
+    for w in ("fl", "fr", "rl", "rr"):
+        assert r[f"strut_force_{w}"] == pytest.approx(STATIC_FORCE, rel=1e-12)
+    assert np.all(r["cavitation"] == 0.0) and np.all(r["Q_accumulator_1"] == 0.0)
+
+
+def test_outputs_follow_parameters_before_initialisation_ends(fmu, tmp_path):
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, str(tmp_path)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="his")
+    slave.instantiate()
+    try:
+        assert slave.getReal([vr["strut_force_fl"]]) == pytest.approx([STATIC_FORCE])
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.setReal([vr["mean_pressure"], vr["D_R"]], [2.0e6, 0.01])
+        area = np.pi / 4 * 0.01 ** 2
+        assert slave.getReal([vr["strut_force_rr"], vr["p_bottom_fr"]]) == \
+            pytest.approx([2.0e6 * area, 2.0e6])
+        slave.exitInitializationMode()
+        slave.doStep(0.0, 1e-3)
+        assert slave.getReal([vr["strut_force_rr"]]) == pytest.approx([2.0e6 * area])
+        slave.terminate()
+    finally:
+        slave.freeInstance()
+
+
+def strut_input(t, x_fl, v_fl):
+    signal = np.zeros(len(t), dtype=[("time", float), ("strut_displacement_fl", float),
+                                     ("strut_velocity_fl", float)])
+    signal["time"], signal["strut_displacement_fl"], signal["strut_velocity_fl"] = t, x_fl, v_fl
+    return signal
+
+
+def test_strut_past_stroke_stops_with_an_error(fmu):
+    t = np.array([0.0, 0.1])
+    r, log = run(fmu, stop_time=0.1, input=strut_input(t, 0.07 + 1.0 * t, [1.0, 1.0]))
+    errors = [m for s, m in log if s >= 3]
+    assert any("strut fl compression" in m and "past its stroke (allowed |x| < stroke/2 = "
+               "0.075 m)" in m for m in errors), log
+    assert r is None or r["time"][-1] < 0.01
+
+
+def test_fast_extension_warns_of_cavitation(fmu):
+    t = np.array([0.0, 0.03])
+    r, log = run(fmu, stop_time=0.03, output_interval=1e-3,
+                 input=strut_input(t, -1.0 * t, [-1.0, -1.0]))
+    warnings = [m for s, m in log if s == 1]
+    assert any(m.startswith("his_hydraulics: cavitation starts in chamber fl_top at t=")
+               for m in warnings), log
+    assert r["cavitation"][-1] == 1.0 and r["cavitation"][0] == 0.0
+    assert r["p_top_fl"].min() >= P0.vapour_pressure
+    assert r["p_top_fl"][-1] < P0.vapour_pressure + P0.cavitation_width
+
+
+def test_bad_parameter_and_layout_are_clear_errors(fmu):
+    _, log = run(fmu, stop_time=0.01, start_values={"D_R": 0.03})
+    assert any("D_R = 0.03 m is outside the allowed range" in m for s, m in log if s >= 3), log
+    _, log = run(fmu, stop_time=0.01, start_values={"network_file": "/nonexistent.toml"})
+    assert any("cannot read /nonexistent.toml" in m for s, m in log if s >= 3), log
+
+
+def test_shipped_pitch_layout_runs(fmu):
+    r, log = run(fmu, stop_time=0.05, start_values={"network_file": "pitch_layout.toml",
+                                                    "elements_per_pipe": 3})
+    assert not [m for s, m in log if s >= 2]
+    assert r["p_top_rr"][-1] == pytest.approx(P0.mean_pressure)
