@@ -1,4 +1,8 @@
-"""The command line: ``python -m cosim fishhook|bump|build``."""
+"""The command line: ``python -m cosim <scenario>|config|build``.
+
+A scenario run: settings (defaults < ``--config`` file < options) -> scenario -> one run per
+suspension -> CSV per run, JSON summary, comparison table, figures.
+"""
 from __future__ import annotations
 
 import argparse
@@ -6,12 +10,25 @@ import math
 import sys
 from pathlib import Path
 
+from tqdm import tqdm
+
+from cosim import config as configuration
 from cosim.build import DEFAULT_BUILD_DIR, build_all
 from cosim.master import SimulationError
-from cosim.results import format_summary, metrics, write_csv
+from cosim.results import (csv_path, format_table, metrics, summary, summary_path, write_csv,
+                           write_summary)
 from cosim.run import DEFAULT_STEP, run_scenario
-from cosim.scenarios import SCENARIOS
+from cosim.scenarios import SCENARIO_TYPES, ScenarioType
 from cosim.system import SUSPENSIONS
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Show defaults, except where there is none to show."""
+
+    def _get_help_string(self, action):
+        if action.default is None:
+            return action.help
+        return super()._get_help_string(action)
 
 
 def _positive(text: str) -> float:
@@ -24,58 +41,144 @@ def _positive(text: str) -> float:
     return value
 
 
-class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Show defaults, except where there is none to show."""
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number")
+    return value
 
-    def _get_help_string(self, action):
-        if action.default is None:
-            return action.help
-        return super()._get_help_string(action)
+
+def _add_scenario(sub, st: ScenarioType) -> None:
+    p = sub.add_parser(st.name, help=st.description, description=st.description,
+                       formatter_class=_HelpFormatter)
+    p.add_argument("--suspension", choices=sorted(SUSPENSIONS), default=None,
+                   help="run only this suspension (default: both, compared)")
+    group = p.add_argument_group("scenario (SI units; defaults shown, a --config file may "
+                                 "change them)")
+    for o in st.options:
+        flag = "--" + o.name.replace("_", "-").replace("forward-speed", "speed")
+        shown = "the scenario's own" if o.default is None else \
+            (o.default if o.choices else f"{o.default:.6g} {o.unit}")
+        kwargs = {"choices": o.choices} if o.choices else \
+            {"type": _positive if o.name in ("forward_speed", "stop_time") else _number}
+        group.add_argument(flag, dest=o.name, default=None,
+                           help=f"{o.help} (default: {shown})", **kwargs)
+    p.add_argument("--step", type=_positive, default=None,
+                   help=f"communication step [s] (default: {DEFAULT_STEP:g})")
+    p.add_argument("--config", type=Path, default=None,
+                   help="TOML file with vehicle, tyre, damper, hydraulics, scenario and master "
+                        "settings (python -m cosim config prints the defaults)")
+    p.add_argument("--tir", default=None,
+                   help="Magic Formula .tir file for all four tyres (default: the shipped file)")
+    p.add_argument("--out", type=Path, default=Path("results"), help="folder for the results")
+    p.add_argument("--force", action="store_true", help="overwrite existing result files")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
+                   help="where the FMUs are built and cached")
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m cosim",
         description="Co-simulate a 9-DOF car with Magic Formula tyres and an HIS or "
-                    "conventional suspension, all as FMI 2.0 FMUs.",
+                    "conventional suspension, every part an FMI 2.0 FMU.",
         formatter_class=_HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    build = sub.add_parser("build", help="build every FMU into build/fmus (only stale ones)",
+    for st in SCENARIO_TYPES.values():
+        _add_scenario(sub, st)
+    cfg = sub.add_parser("config", help="print the complete default configuration (TOML)",
+                         formatter_class=_HelpFormatter)
+    cfg.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
+                     help="where the FMUs are built and cached")
+    build = sub.add_parser("build", help="build the FMUs into build/fmus (only stale ones)",
                            formatter_class=_HelpFormatter)
     build.add_argument("--force", action="store_true", help="rebuild even if up to date")
     build.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
                        help="where the .fmu files go")
-    for name, factory in SCENARIOS.items():
-        p = sub.add_parser(name, help=(factory.__doc__ or "").splitlines()[0],
-                           formatter_class=_HelpFormatter)
-        p.add_argument("--suspension", choices=sorted(SUSPENSIONS), default="conventional",
-                       help="suspension fitted to the car")
-        p.add_argument("--out", type=Path, default=Path("results"),
-                       help="folder for the results (CSV of every output)")
-        p.add_argument("--step", type=_positive, default=DEFAULT_STEP,
-                       help="communication step [s]")
-        p.add_argument("--stop-time", type=_positive, default=None,
-                       help="end of the run [s] (default: the scenario's own)")
-        p.add_argument("--tir", default=None,
-                       help="Magic Formula .tir file for all four tyres (default: shipped file)")
-        p.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
-                       help="where the .fmu files are built and cached")
     return parser
 
 
+def _progress(label: str, stop_time: float):
+    """A progress bar over simulated time on a terminal; nothing when output is not one."""
+    if not sys.stderr.isatty():
+        return None, lambda: None
+    bar = tqdm(total=round(stop_time, 6), desc=label, unit="s", leave=False,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
+                          "[{elapsed}<{remaining}]")
+    state = {"shown": 0.0}
+
+    def update(t: float) -> None:
+        if t - state["shown"] >= 0.05 or t >= stop_time:
+            bar.update(t - state["shown"])
+            state["shown"] = t
+
+    return update, bar.close
+
+
 def _run(args) -> int:
-    scenario = SCENARIOS[args.command](stop_time=args.stop_time)
-    if args.tir is not None and not Path(args.tir).is_file():
-        raise ValueError(f"--tir {args.tir}: no such file")
-    result, log = run_scenario(scenario, args.suspension, step=args.step, tir_file=args.tir,
-                               build_dir=args.build_dir)
-    for record in log:
-        if record.status == "warning":
-            print(f"warning: {record.instance}: {record.message}", file=sys.stderr)
-    csv = args.out / f"{scenario.name}_{args.suspension}.csv"
-    write_csv(result, csv)
-    print(format_summary(metrics(result, scenario), scenario, args.suspension))
-    print(f"wrote {csv}")
+    st = SCENARIO_TYPES[args.command]
+    fmus = build_all(args.build_dir)
+    cfg = configuration.load(args.config, fmus) if args.config else configuration.Config()
+    values = {**cfg.scenario.get(st.name, {}),
+              **{o.name: getattr(args, o.name) for o in st.options
+                 if getattr(args, o.name) is not None}}
+    scenario = st.build(**values)
+    step = args.step or cfg.master.get("step", DEFAULT_STEP)
+    tyre = dict(cfg.fmus.get("tyre", {}))
+    if args.tir is not None:
+        if not Path(args.tir).is_file():
+            raise ValueError(f"--tir {args.tir}: no such file")
+        tyre["tir_file"] = args.tir
+    if tyre.get("tir_file"):
+        tyre["tir_file"] = str(Path(tyre["tir_file"]).resolve())
+    suspensions = [args.suspension] if args.suspension else ["his", "conventional"]
+    targets = [csv_path(args.out, scenario, s) for s in suspensions]
+    targets.append(summary_path(args.out, scenario))
+    existing = [str(p) for p in targets if p.exists()]
+    if existing and not args.force:
+        raise ValueError(f"{existing[0]} exists: choose another --out or pass --force")
+
+    results, values_by_run, notes = {}, {}, {}
+    for suspension in suspensions:
+        update, close = _progress(f"{scenario.name} {suspension}", scenario.stop_time)
+        try:
+            result, log = run_scenario(
+                scenario, suspension, step=step, tyre=tyre, vehicle=cfg.fmus.get("vehicle"),
+                suspension_parameters=cfg.fmus.get(
+                    "hydraulics" if suspension == "his" else "damper"),
+                build_dir=args.build_dir, progress=update)
+        finally:
+            close()
+        warnings = [f"{r.instance}: {r.message}" for r in log if r.status == "warning"]
+        for w in warnings:
+            print(f"warning: {w}", file=sys.stderr)
+        results[suspension] = result
+        values_by_run[suspension] = metrics(result, scenario)
+        notes[suspension] = warnings
+        if suspension == "his" and "suspension.cavitation" in result.columns:
+            cavitated = bool(result["suspension.cavitation"].max() > 0)
+            notes[suspension].insert(0, "cavitation: " + ("yes, a chamber reached the vapour "
+                                                          "pressure" if cavitated else "no"))
+    settings = {"scenario": scenario.settings, "master": {"step": step, "coupling": "jacobi"},
+                "config_file": cfg.source,
+                **{section: dict(v) for section, v in cfg.fmus.items()},
+                "tyre": tyre}
+    for suspension, result in results.items():
+        write_csv(result, csv_path(args.out, scenario, suspension))
+    write_summary(summary(scenario, values_by_run, settings, notes),
+                  summary_path(args.out, scenario))
+    print(format_table(scenario, values_by_run))
+    for suspension, lines in notes.items():
+        if lines and lines[0].startswith("cavitation"):
+            print(f"{suspension}: {lines[0]}")
+    if not args.no_plots:
+        from cosim.reports import plot_all
+
+        plot_all(scenario, results, args.out)
+    print(f"results in {args.out}/")
     return 0
 
 
@@ -85,6 +188,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "build":
             for name, path in build_all(args.build_dir, force=args.force).items():
                 print(f"{name}: {path}")
+            return 0
+        if args.command == "config":
+            sys.stdout.write(configuration.default_text(build_all(args.build_dir)))
             return 0
         return _run(args)
     except (SimulationError, ValueError, OSError) as exc:

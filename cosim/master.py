@@ -62,6 +62,7 @@ class FmuInstance:
 
     def _on_log(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
+        text = text.removeprefix(f"{self.name}: ")   # our FMUs name their instance
         self._log.append(LogRecord(self.name, _STATUS.get(status, str(status)), text))
 
     def failed(self) -> bool:
@@ -70,8 +71,7 @@ class FmuInstance:
 
     def errors(self) -> str:
         """The error messages this instance logged, joined on one line."""
-        prefix = f"{self.name}: "
-        msgs = [r.message.removeprefix(prefix) for r in self._log if r.instance == self.name
+        msgs = [r.message for r in self._log if r.instance == self.name
                 and r.status in ("error", "fatal", "discard")]
         return "; ".join(dict.fromkeys(msgs)) or "no message from the FMU"
 

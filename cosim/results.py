@@ -1,8 +1,15 @@
-"""Results on disk: the time-series CSV and the metric summary, written atomically."""
+"""Results on disk: time-series CSV, metric summary (JSON) and the comparison table.
+
+Every file is written to a temporary name beside its target and renamed into place, so an
+interrupted run never leaves a half-written file.
+"""
 from __future__ import annotations
 
+import datetime
+import json
 import os
 import tempfile
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -11,14 +18,19 @@ from cosim.master import Result
 from cosim.scenarios import Scenario
 
 
-def atomic_write(path: Path, write) -> None:
-    """Call ``write(file)`` on a temporary file beside ``path``, then rename it into place, so
-    that an interrupted run never leaves a half-written file."""
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: Path, write, binary: bool = False) -> None:
+    """Call ``write(file)`` on a temporary file beside ``path``, then rename it into place."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
-        with os.fdopen(fd, "w", newline="") as fh:
+        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
             write(fh)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
@@ -27,10 +39,12 @@ def atomic_write(path: Path, write) -> None:
         raise
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def csv_path(out: Path, scenario: Scenario, suspension: str) -> Path:
+    return Path(out) / f"{scenario.name}_{suspension}.csv"
+
+
+def summary_path(out: Path, scenario: Scenario) -> Path:
+    return Path(out) / f"{scenario.name}_summary.json"
 
 
 def write_csv(result: Result, path: Path) -> None:
@@ -46,9 +60,42 @@ def metrics(result: Result, scenario: Scenario) -> dict[str, float]:
     return {m.name: m.evaluate(result[m.column]) for m in scenario.metrics}
 
 
-def format_summary(values: dict[str, float], scenario: Scenario, label: str) -> str:
-    """A short human-readable summary of one run."""
-    lines = [f"{scenario.name} ({label}):"]
+def summary(scenario: Scenario, values: dict[str, dict[str, float]], settings: dict,
+            notes: dict[str, list[str]]) -> dict:
+    """The JSON summary: metrics per suspension with units, the run's settings, the version."""
+    return {
+        "scenario": scenario.name,
+        "package": "his-cosim",
+        "package_version": version("his-cosim"),
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "settings": settings,
+        "metrics": {
+            suspension: {m.name: {"value": vals[m.name], "unit": m.unit} for m in scenario.metrics}
+            for suspension, vals in values.items()},
+        "notes": notes,
+    }
+
+
+def write_summary(data: dict, path: Path) -> None:
+    atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=2) + "\n"))
+
+
+def format_table(scenario: Scenario, values: dict[str, dict[str, float]]) -> str:
+    """Metrics side by side; with both suspensions, the HIS's relative difference."""
+    names = list(values)
+    both = set(names) == {"his", "conventional"}
+    if both:
+        names = ["his", "conventional"]
+    header = f"{scenario.name}: {'metric':<20} {'unit':>7}" + "".join(f" {n:>13}" for n in names)
+    if both:
+        header += f" {'HIS vs conv.':>13}"
+    lines = [header, "-" * len(header)]
     for m in scenario.metrics:
-        lines.append(f"  {m.name:<20} {values[m.name] * m.display_scale:12.4g} {m.display_unit}")
+        row = f"{'':{len(scenario.name) + 2}}{m.name:<20} {m.display_unit:>7}"
+        row += "".join(f" {values[n][m.name] * m.display_scale:13.4g}" for n in names)
+        if both:
+            ref = values["conventional"][m.name]
+            diff = (values["his"][m.name] - ref) / abs(ref) * 100 if ref else float("nan")
+            row += f" {diff:+12.1f}%"
+        lines.append(row)
     return "\n".join(lines)

@@ -12,18 +12,21 @@ DEFAULT_STEP = 1e-3  # s; see docs/cosimulation.md
 
 
 def run_scenario(scenario: Scenario, suspension: str, step: float = DEFAULT_STEP,
-                 tir_file: str | None = None, vehicle: dict | None = None,
+                 tyre: dict | None = None, vehicle: dict | None = None,
                  suspension_parameters: dict | None = None,
                  build_dir: Path = DEFAULT_BUILD_DIR,
                  progress=None) -> tuple[Result, list[LogRecord]]:
-    """Simulate ``scenario`` on the car with ``suspension`` ('his' or 'conventional')."""
+    """Simulate ``scenario`` on the car with ``suspension`` ('his' or 'conventional').
+
+    ``tyre``, ``vehicle`` and ``suspension_parameters`` are FMU parameter values; the
+    scenario's own vehicle settings (speed, steering ratio) take precedence.
+    """
     if suspension not in SUSPENSIONS:
         raise ValueError(f"suspension = {suspension!r} is not one of {', '.join(SUSPENSIONS)}")
     fmus = build_all(build_dir, names=("manoeuvre", SUSPENSIONS[suspension], "tyre_mf",
                                        "vehicle9dof"))
-    tyre = {"tir_file": str(Path(tir_file).resolve())} if tir_file else {}
     system = vehicle_system(suspension,
-                            vehicle={**scenario.vehicle_parameters(), **(vehicle or {})},
+                            vehicle={**(vehicle or {}), **scenario.vehicle_parameters()},
                             tyre=tyre, suspension_parameters=suspension_parameters,
                             manoeuvre=scenario.manoeuvre_parameters())
     return simulate(system, fmus, scenario.stop_time, step, progress=progress)

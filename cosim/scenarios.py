@@ -1,15 +1,18 @@
-"""The manoeuvres: what the manoeuvre FMU is told, how long to run, which metrics matter.
+"""The manoeuvres: their options (with defaults and units), what the manoeuvre FMU is told, how
+long to run, which metrics and figures matter.
 
-Definitions follow NOTES.md (fishhook: 75 km/h, handwheel +-270 deg at 720 deg/s, dwell 0.25 s,
-hold 3 s, start after 1 s; half-sine bump: left wheels, 20 km/h, 0.08 m high, 1.0 m long, front
-wheel on it at 1.0 s).
+Paper scenarios follow NOTES.md (fishhook: 75 km/h, handwheel +-270 deg at 720 deg/s, dwell
+0.25 s, hold 3 s, start after 1 s; half-sine bump: left wheels, 20 km/h, 0.08 m high, 1.0 m
+long, front wheel on it at 1.0 s). The others are documented in docs/scenarios.md.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from fmus.manoeuvre.model import ManoeuvreParams, end_time
+from fmus.manoeuvre.model import BUMP_SIDES, ManoeuvreParams, end_time
+
+DEG = 180.0 / math.pi
 
 
 @dataclass(frozen=True)
@@ -27,7 +30,30 @@ class Metric:
         return float(abs(values).max() if self.kind == "max_abs" else values.min())
 
 
-DEG = 180.0 / math.pi
+@dataclass(frozen=True)
+class Figure:
+    """One time-history plot: a recorded column against time, both suspensions on one axes."""
+
+    number: int        # the paper's figure number (0: not in the paper)
+    slug: str
+    column: str
+    label: str         # y-axis label with unit
+    scale: float = 1.0
+    against: str = "time"   # or "distance": travelled since the manoeuvre start
+
+
+@dataclass(frozen=True)
+class Option:
+    """A scenario setting: a ManoeuvreParams field, or ``steering_ratio`` (vehicle) or
+    ``stop_time``; SI units."""
+
+    name: str
+    default: float | str | None
+    unit: str
+    help: str
+    choices: tuple[str, ...] = ()
+
+
 FISHHOOK_METRICS = (
     Metric("peak_roll_angle", "vehicle.roll", "max_abs", "rad", "deg", DEG),
     Metric("peak_roll_rate", "vehicle.roll_rate", "max_abs", "rad/s", "deg/s", DEG),
@@ -43,16 +69,60 @@ BUMP_METRICS = (
     Metric("peak_pitch_angle", "vehicle.pitch", "max_abs", "rad", "deg", DEG),
     Metric("peak_pitch_accel", "vehicle.pitch_accel", "max_abs", "rad/s2", "deg/s2", DEG),
 )
+STEERING_FIGURE = Figure(3, "steering_input", "manoeuvre.steering_wheel_angle",
+                         "handwheel angle [deg]", DEG)
+HANDLING_FIGURES = (
+    STEERING_FIGURE,
+    Figure(5, "roll_angle", "vehicle.roll", "roll angle [deg]", DEG),
+    Figure(6, "roll_rate", "vehicle.roll_rate", "roll rate [deg/s]", DEG),
+    Figure(7, "roll_accel", "vehicle.roll_accel", "roll acceleration [deg/s$^2$]", DEG),
+    Figure(8, "lateral_accel", "vehicle.lateral_accel", "lateral acceleration [m/s$^2$]"),
+    Figure(9, "rcf", "vehicle.rcf", "Rollover Critical Factor [m$^2$/s$^2$]"),
+)
+BUMP_FIGURES = (
+    Figure(4, "bump_profile", "manoeuvre.road_z_fl", "road height under the front wheel [mm]",
+           1000.0, "distance"),
+    Figure(10, "bounce", "vehicle.bounce", "bounce $Z_s$ [mm]", 1000.0),
+    Figure(11, "bounce_accel", "vehicle.bounce_accel", "bounce acceleration [m/s$^2$]"),
+    Figure(12, "roll_angle", "vehicle.roll", "roll angle [deg]", DEG),
+    Figure(13, "roll_accel", "vehicle.roll_accel", "roll acceleration [deg/s$^2$]", DEG),
+    Figure(14, "pitch_angle", "vehicle.pitch", "pitch angle [deg]", DEG),
+    Figure(15, "pitch_accel", "vehicle.pitch_accel", "pitch acceleration [deg/s$^2$]", DEG),
+)
+
+_d = ManoeuvreParams()
+
+
+def _speed(kmh: float) -> Option:
+    return Option("forward_speed", kmh / 3.6, "m/s", f"constant forward speed ({kmh:g} km/h)")
+
+
+_START = Option("start_time", 1.0, "s", "time at which the manoeuvre starts")
+_STOP = Option("stop_time", None, "s", "end of the run (default: the scenario's own)")
+_RATIO = Option("steering_ratio", 16.0, "1", "handwheel angle / road-wheel angle")
+
+
+def _amplitude(deg: float, what: str) -> Option:
+    return Option("handwheel_amplitude", math.radians(deg), "rad",
+                  f"{what} ({deg:g} deg; negative steers right first)")
+
+
+def _rate(deg_s: float) -> Option:
+    return Option("steering_rate", math.radians(deg_s), "rad/s", f"handwheel rate ({deg_s:g} deg/s)")
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A manoeuvre ready to run: manoeuvre FMU parameters, vehicle speed, duration, metrics."""
+    """A manoeuvre ready to run: manoeuvre FMU parameters, vehicle settings, duration, metrics
+    and figures, plus the settings it was made from (recorded in the summary)."""
 
     name: str
     manoeuvre: ManoeuvreParams
     stop_time: float
     metrics: tuple[Metric, ...]
+    figures: tuple[Figure, ...] = ()
+    steering_ratio: float = 16.0
+    settings: dict = field(default_factory=dict)
 
     def manoeuvre_parameters(self) -> dict:
         """Parameter values for the manoeuvre FMU."""
@@ -60,37 +130,96 @@ class Scenario:
         return {k: getattr(m, k) for k in m.__dataclass_fields__}
 
     def vehicle_parameters(self) -> dict:
-        return {"forward_speed": self.manoeuvre.forward_speed}
+        return {"forward_speed": self.manoeuvre.forward_speed,
+                "steering_ratio": self.steering_ratio}
 
 
-def fishhook(speed: float = 75.0 / 3.6, amplitude: float = math.radians(270.0),
-             rate: float = math.radians(720.0), dwell: float = 0.25, hold: float = 3.0,
-             start: float = 1.0, stop_time: float | None = None) -> Scenario:
-    """NHTSA-style fishhook (open loop); runs 1.25 s past the return to straight ahead."""
-    m = ManoeuvreParams(scenario="fishhook", forward_speed=speed, start_time=start,
-                        handwheel_amplitude=amplitude, steering_rate=rate, dwell=dwell,
-                        hold=hold)
-    return Scenario("fishhook", m, stop_time if stop_time is not None else end_time(m) + 1.25,
-                    FISHHOOK_METRICS)
+@dataclass(frozen=True)
+class ScenarioType:
+    """A family of runs: its options and how they become a :class:`Scenario`."""
+
+    name: str
+    kind: str                        # ManoeuvreParams.scenario
+    description: str
+    options: tuple[Option, ...]
+    metrics: tuple[Metric, ...]
+    figures: tuple[Figure, ...]
+    settle: float                    # default run time after the input has ended [s]
+    fixed: dict = field(default_factory=dict)
+
+    def defaults(self) -> dict:
+        return {o.name: o.default for o in self.options}
+
+    def build(self, **values) -> Scenario:
+        """The scenario for option ``values`` (missing ones take their defaults)."""
+        unknown = set(values) - {o.name for o in self.options}
+        if unknown:
+            raise ValueError(f"{self.name}: unknown option(s) {', '.join(sorted(unknown))}; "
+                             f"known: {', '.join(o.name for o in self.options)}")
+        settings = {**self.defaults(), **values}
+        manoeuvre_fields = {k: v for k, v in settings.items()
+                            if k in ManoeuvreParams.__dataclass_fields__}
+        m = ManoeuvreParams(scenario=self.kind, **self.fixed, **manoeuvre_fields)
+        stop = settings.get("stop_time")
+        stop = end_time(m) + self.settle if stop is None else float(stop)
+        if not (stop > 0 and math.isfinite(stop)):
+            raise ValueError(f"stop_time = {stop!r} s must be positive")
+        ratio = float(settings.get("steering_ratio", 16.0))
+        return Scenario(self.name, m, stop, self.metrics, self.figures, ratio,
+                        {**settings, "stop_time": stop})
 
 
-def bump(speed: float = 20.0 / 3.6, height: float = 0.08, length: float = 1.0,
-         side: str = "left", start: float = 1.0, stop_time: float | None = None) -> Scenario:
-    """Half-sine bump under one side; runs 2.5 s past the rear wheel leaving the bump."""
-    m = ManoeuvreParams(scenario="bump", forward_speed=speed, start_time=start,
-                        bump_height=height, bump_length=length, bump_side=side)
-    return Scenario("bump", m, stop_time if stop_time is not None else end_time(m) + 2.5,
-                    BUMP_METRICS)
+SCENARIO_TYPES = {t.name: t for t in (
+    ScenarioType(
+        "fishhook", "fishhook", "NHTSA-style fishhook, open loop (the paper's handling study)",
+        (_speed(75.0), _amplitude(270.0, "handwheel amplitude"), _rate(720.0),
+         Option("dwell", 0.25, "s", "dwell at the first peak"),
+         Option("hold", 3.0, "s", "hold at the counter-steer peak"), _RATIO, _START, _STOP),
+        FISHHOOK_METRICS, HANDLING_FIGURES, 1.25),
+    ScenarioType(
+        "fishhook_closed_loop", "fishhook_closed_loop",
+        "NHTSA fishhook with roll-rate feedback: counter-steer when the roll rate falls below "
+        "the threshold",
+        (_speed(75.0), _amplitude(270.0, "handwheel amplitude"), _rate(720.0),
+         Option("roll_rate_threshold", math.radians(1.5), "rad/s",
+                "counter-steer when the roll rate falls below this (1.5 deg/s)"),
+         Option("dwell", 1.0, "s", "longest dwell at the first peak"),
+         Option("hold", 3.0, "s", "hold at the counter-steer peak"), _RATIO, _START, _STOP),
+        FISHHOOK_METRICS, HANDLING_FIGURES, 1.25),
+    ScenarioType(
+        "step_steer", "step_steer", "ISO 7401 step steer: handwheel ramped to a fixed angle",
+        (_speed(80.0), _amplitude(30.0, "handwheel angle"), _rate(500.0), _RATIO, _START, _STOP),
+        FISHHOOK_METRICS, HANDLING_FIGURES, 4.0),
+    ScenarioType(
+        "sine_with_dwell", "sine_with_dwell",
+        "FMVSS 126 sine with dwell: 0.7 Hz sine, 0.5 s dwell at the second peak",
+        (_speed(80.0), _amplitude(180.0, "handwheel amplitude"),
+         Option("frequency", 0.7, "1/s", "steering frequency"),
+         Option("dwell", 0.5, "s", "dwell at the second peak"), _RATIO, _START, _STOP),
+        FISHHOOK_METRICS, HANDLING_FIGURES, 1.75),
+    ScenarioType(
+        "bump", "bump", "half-sine bump under one side (the paper's ride study)",
+        (_speed(20.0), Option("bump_height", 0.08, "m", "bump height"),
+         Option("bump_length", 1.0, "m", "bump length along the road (NOTES.md assumption)"),
+         Option("bump_side", "left", "", "wheels that meet the bump", BUMP_SIDES),
+         _RATIO, Option("start_time", 1.0, "s", "time at which the front wheel reaches the bump"),
+         _STOP),
+        BUMP_METRICS, BUMP_FIGURES, 2.5),
+)}
 
 
-def step_steer(speed: float = 75.0 / 3.6, amplitude: float = math.radians(20.0),
-               rate: float = math.radians(500.0), start: float = 1.0,
-               stop_time: float | None = None) -> Scenario:
-    """ISO 7401 step steer: handwheel to a fixed angle as fast as a driver can, then held."""
-    m = ManoeuvreParams(scenario="step_steer", forward_speed=speed, start_time=start,
-                        handwheel_amplitude=amplitude, steering_rate=rate)
-    return Scenario("step_steer", m, stop_time if stop_time is not None else end_time(m) + 4.0,
-                    FISHHOOK_METRICS)
+def _factory(kind: str):
+    scenario_type = SCENARIO_TYPES[kind]
+
+    def make(stop_time: float | None = None, **values) -> Scenario:
+        return scenario_type.build(stop_time=stop_time, **values)
+
+    make.__doc__ = scenario_type.description
+    return make
 
 
-SCENARIOS = {"fishhook": fishhook, "bump": bump, "step_steer": step_steer}
+fishhook = _factory("fishhook")
+fishhook_closed_loop = _factory("fishhook_closed_loop")
+step_steer = _factory("step_steer")
+sine_with_dwell = _factory("sine_with_dwell")
+bump = _factory("bump")

@@ -1,29 +1,138 @@
-"""The command line as a user runs it: files, summary, one-line errors, nothing half-written."""
+"""The command line as a user runs it: files, summary, figures, config, one-line errors."""
+import json
+import math
+import tomllib
+
 import numpy as np
 import pytest
 
 from cosim.cli import main
+from cosim.scenarios import SCENARIO_TYPES
 
 
-def test_fishhook_writes_csv_and_prints_summary(tmp_path, fmu_dir, capsys):
-    out = tmp_path / "out"
-    code = main(["fishhook", "--suspension", "conventional", "--out", str(out),
-                 "--stop-time", "1.6", "--build-dir", str(fmu_dir)])
+def read_csv(path):
+    header = path.read_text().splitlines()[0].split(",")
+    data = np.genfromtxt(path, delimiter=",", skip_header=1)
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+@pytest.fixture(scope="module")
+def fishhook_run(tmp_path_factory, fmu_dir):
+    out = tmp_path_factory.mktemp("fishhook")
+    code = main(["fishhook", "--out", str(out), "--stop-time", "2.2", "--build-dir", str(fmu_dir)])
     assert code == 0
-    printed = capsys.readouterr().out
-    for metric in ("peak_roll_angle", "peak_lateral_accel", "min_rcf"):
-        assert metric in printed
-    csv = out / "fishhook_conventional.csv"
-    header = csv.read_text().splitlines()[0].split(",")
-    assert header[0] == "time"
-    assert {"vehicle.roll", "vehicle.rcf", "tyre_fl.Fy", "suspension.strut_force_fl",
-            "manoeuvre.steering_wheel_angle"} <= set(header)
-    data = np.genfromtxt(csv, delimiter=",", skip_header=1)
-    assert data[-1, 0] == pytest.approx(1.6)
-    roll = data[:, header.index("vehicle.roll")]
-    peak = float(printed.split("peak_roll_angle")[1].split()[0])
-    assert np.degrees(np.abs(roll).max()) == pytest.approx(peak, rel=1e-3)
-    assert [p.name for p in out.iterdir()] == ["fishhook_conventional.csv"]
+    return out
+
+
+def test_fishhook_compares_both_suspensions(fishhook_run):
+    names = sorted(p.name for p in fishhook_run.iterdir())
+    assert "fishhook_his.csv" in names and "fishhook_conventional.csv" in names
+    assert "fishhook_summary.json" in names
+    expected_figures = {"fishhook_fig03_steering_input.png", "fishhook_fig05_roll_angle.png",
+                        "fishhook_fig06_roll_rate.png", "fishhook_fig07_roll_accel.png",
+                        "fishhook_fig08_lateral_accel.png", "fishhook_fig09_rcf.png"}
+    assert expected_figures <= set(names)
+    for name in expected_figures:
+        assert (fishhook_run / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not [n for n in names if n.startswith(".")]      # no temporary leftovers
+
+
+def test_summary_json_schema_and_metrics_match_the_csv(fishhook_run):
+    data = json.loads((fishhook_run / "fishhook_summary.json").read_text())
+    assert data["scenario"] == "fishhook" and data["package_version"]
+    settings = data["settings"]["scenario"]
+    assert set(settings) == {o.name for o in SCENARIO_TYPES["fishhook"].options}
+    assert settings["stop_time"] == 2.2 and settings["forward_speed"] == pytest.approx(75 / 3.6)
+    assert data["settings"]["master"]["step"] == 1e-3
+    for suspension in ("his", "conventional"):
+        csv = read_csv(fishhook_run / f"fishhook_{suspension}.csv")
+        assert csv["time"][-1] == pytest.approx(2.2)
+        m = data["metrics"][suspension]
+        assert set(m) == {"peak_roll_angle", "peak_roll_rate", "peak_roll_accel",
+                          "peak_lateral_accel", "min_rcf"}
+        assert m["peak_roll_angle"]["unit"] == "rad"
+        assert m["peak_roll_angle"]["value"] == pytest.approx(
+            np.abs(csv["vehicle.roll"]).max(), rel=1e-8)
+        assert m["peak_roll_rate"]["value"] == pytest.approx(
+            np.abs(csv["vehicle.roll_rate"]).max(), rel=1e-8)
+        assert m["peak_lateral_accel"]["value"] == pytest.approx(
+            np.abs(csv["vehicle.lateral_accel"]).max(), rel=1e-8)
+        assert m["min_rcf"]["value"] == pytest.approx(csv["vehicle.rcf"].min(), rel=1e-8)
+    assert data["notes"]["his"][0].startswith("cavitation: ")
+
+
+def test_existing_results_are_not_overwritten_without_force(fishhook_run, fmu_dir, capsys):
+    before = (fishhook_run / "fishhook_summary.json").read_text()
+    args = ["fishhook", "--out", str(fishhook_run), "--stop-time", "0.05", "--no-plots",
+            "--build-dir", str(fmu_dir)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "exists" in err and "--force" in err
+    assert (fishhook_run / "fishhook_summary.json").read_text() == before
+    assert main(args + ["--force", "--suspension", "conventional"]) == 0
+    data = json.loads((fishhook_run / "fishhook_summary.json").read_text())
+    assert list(data["metrics"]) == ["conventional"]
+
+
+def test_bump_run_single_suspension(tmp_path, fmu_dir, capsys):
+    out = tmp_path / "bump"
+    assert main(["bump", "--suspension", "his", "--stop-time", "2.5", "--bump-length", "1.5",
+                 "--out", str(out), "--build-dir", str(fmu_dir)]) == 0
+    printed = capsys.readouterr()
+    assert "peak_bounce" in printed.out and "peak_pitch_accel" in printed.out
+    # no progress bar when not on a terminal; the bump makes the HIS cavitate (docs/results.md)
+    assert all(line.startswith("warning: suspension: cavitation starts")
+               for line in printed.err.splitlines())
+    data = json.loads((out / "bump_summary.json").read_text())
+    assert data["settings"]["scenario"]["bump_length"] == 1.5
+    csv = read_csv(out / "bump_his.csv")
+    for metric, column in (("peak_bounce", "vehicle.bounce"), ("peak_pitch_angle", "vehicle.pitch"),
+                           ("peak_roll_accel", "vehicle.roll_accel")):
+        assert data["metrics"]["his"][metric]["value"] == pytest.approx(
+            np.abs(csv[column]).max(), rel=1e-8)
+    assert csv["manoeuvre.road_z_fl"].max() == pytest.approx(0.08, abs=1e-4)
+    assert csv["manoeuvre.road_z_fr"].max() == 0.0
+    assert (out / "bump_fig04_bump_profile.png").exists()
+    assert (out / "bump_fig15_pitch_accel.png").exists()
+
+
+def test_default_config_round_trips_and_overrides(tmp_path, fmu_dir, capsys):
+    assert main(["config", "--build-dir", str(fmu_dir)]) == 0
+    text = capsys.readouterr().out
+    data = tomllib.loads(text)
+    assert data["vehicle"]["sprung_mass"] == 1350.0
+    assert data["hydraulics"]["mean_pressure"] == 1.5e6
+    assert data["damper"]["damping_front"] == 2000.0
+    assert data["scenario"]["fishhook"]["handwheel_amplitude"] == pytest.approx(math.radians(270))
+    config = tmp_path / "run.toml"
+    config.write_text(text.replace("dwell = 0.25", "dwell = 0.5")
+                      .replace("sprung_mass = 1350.0", "sprung_mass = 1400.0"))
+    out = tmp_path / "out"
+    assert main(["fishhook", "--config", str(config), "--suspension", "conventional",
+                 "--stop-time", "0.1", "--no-plots", "--hold", "2.0", "--out", str(out),
+                 "--build-dir", str(fmu_dir)]) == 0
+    settings = json.loads((out / "fishhook_summary.json").read_text())["settings"]
+    assert settings["scenario"]["dwell"] == 0.5              # from the file
+    assert settings["scenario"]["hold"] == 2.0               # the option wins
+    assert settings["vehicle"]["sprung_mass"] == 1400.0
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("[vehicle]\nsprung_mas = 1.0\n", "[vehicle] unknown parameter 'sprung_mas'"),
+    ("[vehicle]\nsprung_mass = -1.0\n", "sprung_mass = -1.0 kg is outside the allowed range"),
+    ("[scenario.fishhook]\ndwell = 'long'\n", "dwell = 'long' must be a finite number"),
+    ("[hydraulics]\nelements_per_pipe = 1.5\n", "elements_per_pipe = 1.5 must be an integer"),
+    ("[chassis]\n", "unknown section [chassis]"),
+])
+def test_bad_config_is_one_clear_line(tmp_path, fmu_dir, capsys, text, expected):
+    config = tmp_path / "bad.toml"
+    config.write_text(text)
+    out = tmp_path / "out"
+    code = main(["fishhook", "--config", str(config), "--suspension", "conventional",
+                 "--stop-time", "0.1", "--out", str(out), "--build-dir", str(fmu_dir)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and expected in err and "\n" not in err
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("content, expected", [
@@ -43,3 +152,12 @@ def test_bad_tyre_file_is_one_line_and_writes_nothing(tmp_path, fmu_dir, capsys,
     assert err.startswith("error: ") and "\n" not in err and expected in err
     assert "Traceback" not in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("scenario", ["fishhook_closed_loop", "step_steer", "sine_with_dwell"])
+def test_other_manoeuvres_run(tmp_path, fmu_dir, scenario):
+    out = tmp_path / scenario
+    assert main([scenario, "--suspension", "conventional", "--stop-time", "1.5", "--no-plots",
+                 "--out", str(out), "--build-dir", str(fmu_dir)]) == 0
+    csv = read_csv(out / f"{scenario}_conventional.csv")
+    assert np.abs(csv["manoeuvre.steering_wheel_angle"]).max() > 0.1

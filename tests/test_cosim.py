@@ -13,6 +13,7 @@ from fmus.tyre_mf.tir import DEFAULT_TIR, read_tir
 from fmus.vehicle9dof.model import VehicleParams, steady_roll_gradient
 
 WHEELS = ("fl", "fr", "rl", "rr")
+U0 = 75.0 / 3.6
 MOTION = ("roll", "roll_rate", "roll_accel", "pitch", "pitch_rate", "pitch_accel", "bounce",
           "bounce_accel", "yaw_rate", "lateral_accel", "lateral_velocity",
           *(f"strut_displacement_{w}" for w in WHEELS), *(f"strut_velocity_{w}" for w in WHEELS))
@@ -21,6 +22,12 @@ MOTION = ("roll", "roll_rate", "roll_accel", "pitch", "pitch_rate", "pitch_accel
 def run(fmu_dir, scenario, suspension="conventional", **kw):
     result, _ = run_scenario(scenario, suspension, build_dir=fmu_dir, **kw)
     return result
+
+
+def steer(handwheel_deg, duration):
+    """A step steer at 75 km/h."""
+    return step_steer(forward_speed=U0, handwheel_amplitude=math.radians(handwheel_deg),
+                      stop_time=duration)
 
 
 def straight(duration):
@@ -45,7 +52,7 @@ def test_tyres_carry_the_weight(static_run):
 
 @pytest.fixture(scope="module")
 def left_and_right(fmu_dir):
-    return [run(fmu_dir, step_steer(amplitude=sign * math.radians(40.0), stop_time=2.5))
+    return [run(fmu_dir, steer(sign * 40.0, 2.5))
             for sign in (1.0, -1.0)]
 
 
@@ -67,7 +74,7 @@ def test_left_and_right_steer_are_mirror_images(left_and_right):
 @pytest.fixture(scope="module")
 def steady_turn(fmu_dir):
     """Small handwheel step (10 deg = 0.625 deg at the wheels) held until steady state."""
-    return run(fmu_dir, step_steer(amplitude=math.radians(10.0), stop_time=6.0))
+    return run(fmu_dir, steer(10.0, 6.0))
 
 
 def at_end(result, column):
@@ -75,7 +82,7 @@ def at_end(result, column):
 
 
 def test_steady_state_is_reached_and_ay_is_u0_r(steady_turn):
-    u0 = VehicleParams().forward_speed
+    u0 = U0
     ay = at_end(steady_turn, "vehicle.lateral_accel")
     assert 0.3 < ay < 2.0                                      # small, linear range
     assert np.abs(steady_turn["vehicle.roll_rate"][-500:]).max() < 1e-6
@@ -103,7 +110,7 @@ def test_steady_turn_load_and_force_signs(steady_turn):
 
 
 def test_cornering_stiffness_in_the_car_matches_the_tir_file(fmu_dir):
-    result = run(fmu_dir, step_steer(amplitude=math.radians(5.0), stop_time=4.0),
+    result = run(fmu_dir, steer(5.0, 4.0),
                  vehicle={"camber_coefficient": 0.0})
     tyre = MagicFormula(read_tir(DEFAULT_TIR), "left")
     for w in WHEELS:

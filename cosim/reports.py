@@ -1,0 +1,68 @@
+"""Figures (matplotlib, PNG): each of the scenario's time histories with every suspension run on
+one axes, numbered as in the paper (fishhook: figures 3, 5-9; bump: 4, 10-15)."""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (backend first: no display needed)
+
+from cosim.master import Result  # noqa: E402
+from cosim.results import atomic_write  # noqa: E402
+from cosim.scenarios import Figure, Scenario  # noqa: E402
+
+STYLE = {"his": {"color": "tab:blue", "label": "HIS"},
+         "conventional": {"color": "tab:red", "label": "conventional"}}
+
+
+def figure_path(out: Path, scenario: Scenario, fig: Figure) -> Path:
+    number = f"fig{fig.number:02d}_" if fig.number else ""
+    return Path(out) / f"{scenario.name}_{number}{fig.slug}.png"
+
+
+def _x(result: Result, scenario: Scenario, fig: Figure):
+    if fig.against == "distance":
+        m = scenario.manoeuvre
+        return m.forward_speed * (result.time - m.start_time), "distance travelled by the front " \
+                                                               "wheel past the bump start [m]"
+    return result.time, "time [s]"
+
+
+def plot(scenario: Scenario, runs: dict[str, Result], fig: Figure, path: Path,
+         references: dict[str, Result] | None = None) -> None:
+    """One figure; ``references`` (optional) are overlaid dashed."""
+    figure, ax = plt.subplots(figsize=(7.0, 3.6), layout="constrained")
+    for name, result in runs.items():
+        x, xlabel = _x(result, scenario, fig)
+        ax.plot(x, result[fig.column] * fig.scale, lw=1.4, **STYLE.get(name, {"label": name}))
+        if references and name in references:
+            ref = references[name]
+            xr, _ = _x(ref, scenario, fig)
+            ax.plot(xr, ref[fig.column] * fig.scale, "--", lw=1.0, color="k",
+                    label=f"{STYLE.get(name, {}).get('label', name)} (reference)")
+    if fig.against == "distance":
+        m = scenario.manoeuvre
+        ax.set_xlim(-0.5, m.bump_length + 0.5)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(fig.label)
+    title = f"Fig. {fig.number}: " if fig.number else ""
+    ax.set_title(f"{title}{scenario.name.replace('_', ' ')}: {fig.label.split(' [')[0]}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=110)
+    plt.close(figure)
+    atomic_write(path, lambda fh: fh.write(buffer.getvalue()), binary=True)
+
+
+def plot_all(scenario: Scenario, runs: dict[str, Result], out: Path,
+             references: dict[str, Result] | None = None) -> list[Path]:
+    paths = []
+    for fig in scenario.figures:
+        path = figure_path(out, scenario, fig)
+        plot(scenario, runs, fig, path, references)
+        paths.append(path)
+    return paths
