@@ -1,8 +1,15 @@
 """The master algorithm: load the FMUs with fmpy, initialise them, step them, hand values on.
 
-Data flow: scenario -> :func:`simulate` (this module) -> FMU instances -> recorder -> results.
-Each communication step exchanges every connection once (outputs at t feed inputs for the step
-from t to t + h: Jacobi coupling with zero-order hold) and then steps every instance.
+Data flow: scenario -> :func:`simulate` (this module) -> FMU instances -> bus -> recorder ->
+results. Every output of every instance lives in one row, the *bus*. At each communication
+point the bus is made consistent (:meth:`Bus.exchange`: instances are read in the system's
+exchange order, each after its inputs were set from the bus, so direct feed-through such as
+slip angle -> tyre force is resolved in one pass), recorded, and then the instances step:
+
+- ``jacobi``: every instance steps from t to t + h with its inputs held at their values at t;
+- ``gauss-seidel``: instances step one after the other in the system's component order, each
+  with the inputs the bus holds at that moment, so later ones see the earlier ones' outputs
+  at t + h.
 """
 from __future__ import annotations
 
@@ -82,17 +89,14 @@ class FmuInstance:
                                   f"in FMU {self.md.modelName}")
         return (ctypes.c_uint * len(names))(*(self.variables[n].valueReference for n in names))
 
-    def get(self, vrs, out: np.ndarray) -> None:
-        """Read Real values for ``vrs`` into the float64 array ``out``."""
-        status = self._get(self._component, vrs, len(vrs),
-                           out.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
-        if status > _OK_OR_WARNING:
+    def get(self, vrs, out) -> None:
+        """Read Real values for ``vrs`` into the double pointer ``out``."""
+        if self._get(self._component, vrs, len(vrs), out) > _OK_OR_WARNING:
             raise SimulationError(f"{self.name}: reading outputs failed: {self.errors()}")
 
-    def set(self, vrs, values: np.ndarray) -> None:
-        status = self._set(self._component, vrs, len(vrs),
-                           values.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
-        if status > _OK_OR_WARNING:
+    def set(self, vrs, values) -> None:
+        """Set Real inputs ``vrs`` from the double pointer ``values``."""
+        if self._set(self._component, vrs, len(vrs), values) > _OK_OR_WARNING:
             raise SimulationError(f"{self.name}: setting inputs failed: {self.errors()}")
 
     def do_step(self, t: float, h: float) -> None:
@@ -132,51 +136,91 @@ class FmuInstance:
         self.slave.freeInstance()
 
 
-@dataclass
-class Link:
-    """All connections from one source instance to one target instance, as value-reference arrays."""
+def _pointer(array: np.ndarray, offset: int = 0):
+    return ctypes.cast(array.ctypes.data + 8 * offset, ctypes.POINTER(ctypes.c_double))
 
-    source: FmuInstance
-    target: FmuInstance
-    source_vrs: "ctypes.Array"
-    target_vrs: "ctypes.Array"
-    buffer: np.ndarray
 
-    def transfer(self) -> None:
-        self.source.get(self.source_vrs, self.buffer)
-        self.target.set(self.target_vrs, self.buffer)
+class Bus:
+    """Every Real output of every instance in one row, and the plan that hands them to inputs.
+
+    ``columns`` names the row's entries ``<instance>.<output>``.
+    """
+
+    def __init__(self, system: System, instances: dict[str, FmuInstance]):
+        self.columns: list[str] = []
+        self.row = np.zeros(sum(len(self._outputs(i)) for i in instances.values()))
+        self._reads: dict[str, tuple] = {}
+        for inst in instances.values():
+            names = self._outputs(inst)
+            start = len(self.columns)
+            self.columns += [f"{inst.name}.{n}" for n in names]
+            self._reads[inst.name] = (inst, inst.vr(names), _pointer(self.row, start))
+        index = {c: i for i, c in enumerate(self.columns)}
+        incoming: dict[str, list] = {}
+        for conn in system.connections:
+            key = f"{conn.source}.{conn.output}"
+            if key not in index:
+                raise SimulationError(f"connection from {key}: no such output")
+            incoming.setdefault(conn.target, []).append(conn)
+        self._writes: dict[str, tuple] = {}
+        for target, conns in incoming.items():
+            buffer = np.zeros(len(conns))
+            gather = np.array([index[f"{c.source}.{c.output}"] for c in conns])
+            self._writes[target] = (instances[target], instances[target].vr([c.input for c in conns]),
+                                    gather, buffer, _pointer(buffer))
+        self.order = [n for n in system.exchange_order()]
+        position = {n: k for k, n in enumerate(self.order)}
+        # instances fed by one read later in the order: set and read once more at the end
+        self._again = [n for n in self.order if any(position[c.source] >= position[n]
+                                                    for c in incoming.get(n, []))]
+
+    @staticmethod
+    def _outputs(inst: FmuInstance) -> list[str]:
+        return [v.name for v in inst.md.modelVariables
+                if v.causality == "output" and v.type == "Real"]
+
+    def read(self, name: str) -> None:
+        inst, vrs, ptr = self._reads[name]
+        inst.get(vrs, ptr)
+
+    def write(self, name: str) -> None:
+        """Set the inputs of ``name`` from the bus."""
+        if name in self._writes:
+            inst, vrs, gather, buffer, ptr = self._writes[name]
+            np.take(self.row, gather, out=buffer)
+            inst.set(vrs, ptr)
+
+    def exchange(self) -> None:
+        """Make the bus consistent at the current communication point."""
+        for name in self.order:
+            self.write(name)
+            self.read(name)
+        for name in self._again:
+            self.write(name)
+            self.read(name)
 
 
 class Recorder:
-    """The observer: every output of every instance at every communication point."""
+    """The observer: the whole bus at every communication point."""
 
-    def __init__(self, instances: list[FmuInstance], n_samples: int):
-        self.columns: list[str] = []
-        self._reads = []
-        for inst in instances:
-            names = [v.name for v in inst.md.modelVariables
-                     if v.causality == "output" and v.type == "Real"]
-            self.columns += [f"{inst.name}.{n}" for n in names]
-            self._reads.append((inst, inst.vr(names), len(names)))
+    def __init__(self, bus: Bus, n_samples: int):
+        self.bus = bus
         self.time = np.zeros(n_samples)
-        self.data = np.zeros((n_samples, len(self.columns)))
+        self.data = np.zeros((n_samples, len(bus.columns)))
         self.count = 0
 
     def sample(self, t: float) -> None:
-        row = self.data[self.count]
-        col = 0
-        for inst, vrs, n in self._reads:
-            inst.get(vrs, row[col:col + n])
-            col += n
-        self.time[self.count] = t
-        self.count += 1
+        row = self.bus.row
         if not np.isfinite(row).all():
-            bad = [self.columns[i] for i in np.flatnonzero(~np.isfinite(row))]
+            bad = [self.bus.columns[i] for i in np.flatnonzero(~np.isfinite(row))]
             raise SimulationError(f"the run diverged at t = {t:.4f} s: {', '.join(bad[:5])} "
                                   "is not finite")
+        self.data[self.count] = row
+        self.time[self.count] = t
+        self.count += 1
 
     def result(self) -> "Result":
-        return Result(self.time[:self.count].copy(), list(self.columns),
+        return Result(self.time[:self.count].copy(), list(self.bus.columns),
                       self.data[:self.count].copy())
 
 
@@ -195,28 +239,21 @@ class Result:
             raise KeyError(column) from None
 
 
-def _links(system: System, instances: dict[str, FmuInstance]) -> list[Link]:
-    grouped: dict[tuple[str, str], list] = {}
-    for conn in system.connections:
-        grouped.setdefault((conn.source, conn.target), []).append(conn)
-    links = []
-    for (src, dst), conns in grouped.items():
-        links.append(Link(instances[src], instances[dst],
-                          instances[src].vr([c.output for c in conns]),
-                          instances[dst].vr([c.input for c in conns]),
-                          np.zeros(len(conns))))
-    return links
+ALGORITHMS = ("jacobi", "gauss-seidel")
 
 
 def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: float,
              progress: Callable[[float], None] | None = None,
-             log: list[LogRecord] | None = None) -> tuple[Result, list[LogRecord]]:
+             log: list[LogRecord] | None = None,
+             algorithm: str = "jacobi") -> tuple[Result, list[LogRecord]]:
     """Run ``system`` from 0 to ``stop_time`` (rounded up to whole steps) with step ``step``.
 
     ``fmus`` maps FMU names to built ``.fmu`` files. Returns the recorded outputs and the log
     (warnings included; pass ``log`` to keep it when the run fails). Raises
     :class:`SimulationError` on any failure, after freeing every instance.
     """
+    if algorithm not in ALGORITHMS:
+        raise SimulationError(f"algorithm = {algorithm!r} is not one of {', '.join(ALGORITHMS)}")
     if not (step > 0 and math.isfinite(step)):
         raise SimulationError(f"communication step = {step!r} s must be positive")
     if not (stop_time > 0 and math.isfinite(stop_time)):
@@ -232,20 +269,26 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
                 unzipped[comp.fmu] = (unzipdir, read_model_description(unzipdir))
             unzipdir, md = unzipped[comp.fmu]
             instances[comp.name] = FmuInstance(comp.name, unzipdir, md, log)
-        links = _links(system, instances)
-        _initialise(system, instances, links, stop_time)
-        recorder = Recorder(list(instances.values()), n_steps + 1)
-        recorder.sample(0.0)
-        order = list(instances.values())
+        bus = Bus(system, instances)
+        _initialise(system, instances, bus, stop_time)
+        recorder = Recorder(bus, n_steps + 1)
+        steppers = [instances[c.name] for c in system.components]
         for k in range(n_steps):
             t = k * step
-            for link in links:
-                link.transfer()
-            for inst in order:
-                inst.do_step(t, step)
-            recorder.sample((k + 1) * step)
+            bus.exchange()
+            recorder.sample(t)
+            if algorithm == "jacobi":
+                for inst in steppers:
+                    inst.do_step(t, step)
+            else:
+                for inst in steppers:
+                    bus.write(inst.name)
+                    inst.do_step(t, step)
+                    bus.read(inst.name)
             if progress is not None:
                 progress((k + 1) * step)
+        bus.exchange()
+        recorder.sample(n_steps * step)
         return recorder.result(), log
     finally:
         for inst in instances.values():
@@ -269,7 +312,7 @@ def unpack(fmu: Path) -> str:
     return str(folder)
 
 
-def _initialise(system: System, instances: dict[str, FmuInstance], links: list[Link],
+def _initialise(system: System, instances: dict[str, FmuInstance], bus: Bus,
                 stop_time: float) -> None:
     """FMI initialisation, instance by instance in the system's order: before an instance
     leaves initialisation mode it receives the outputs of those that already left it."""
@@ -278,13 +321,12 @@ def _initialise(system: System, instances: dict[str, FmuInstance], links: list[L
         inst.call("setting up the experiment", inst.slave.setupExperiment, None, 0.0, stop_time)
         inst.call("entering initialisation", inst.slave.enterInitializationMode)
         inst.call("setting parameters", inst.set_parameters, comp.parameters)
-    done: set[str] = set()
     for comp in system.components:
-        for link in links:
-            if link.target.name == comp.name and link.source.name in done:
-                link.transfer()
+        bus.read(comp.name)          # outputs in initialisation mode: the start values
+    for comp in system.components:
+        bus.write(comp.name)
         inst = instances[comp.name]
         inst.call("initialisation", inst.slave.exitInitializationMode)
         if inst.failed():
             raise SimulationError(f"{inst.name}: initialisation failed: {inst.errors()}")
-        done.add(comp.name)
+        bus.read(comp.name)

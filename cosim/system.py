@@ -31,10 +31,16 @@ class Connection:
 
 @dataclass
 class System:
-    """Components, connections and the order in which they leave initialisation."""
+    """Components (listed in the order they leave initialisation and, for Gauss-Seidel, step),
+    connections, and the order in which a communication point reads them (sources before the
+    direct feed-through FMUs they drive)."""
 
     components: list[Component]
     connections: list[Connection]
+    read_order: list[str] | None = None
+
+    def exchange_order(self) -> list[str]:
+        return self.read_order or [c.name for c in self.components]
 
     def component(self, name: str) -> Component:
         for c in self.components:
@@ -74,4 +80,5 @@ def vehicle_system(suspension: str, vehicle: dict | None = None, tyre: dict | No
             *(c("vehicle", f"{v}_{w}", tyre_name, v) for v in ("Fz", "kappa", "alpha", "gamma", "Vx")),
             *(c(tyre_name, v, "vehicle", f"{v}_{w}") for v in ("Fx", "Fy", "Mz")),
         ]
-    return System(components, connections)
+    read_order = ["manoeuvre", "vehicle", "suspension", *(f"tyre_{w}" for w in WHEELS)]
+    return System(components, connections, read_order)

@@ -66,6 +66,8 @@ class PhysicsSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._units: dict[int, str] = {}
+        self._reals: dict[int, str] = {}       # value reference -> attribute, every Real
+        self._settable: dict[int, str] = {}    # the Reals a host may set
         self._failed: str | None = None
         self._initialized = False
 
@@ -89,6 +91,9 @@ class PhysicsSlave(Fmi2Slave):
                    variability=variability, initial=initial)
         self.register_variable(var)
         self._units[var.value_reference] = unit
+        self._reals[var.value_reference] = name
+        if causality in ("input", "parameter"):
+            self._settable[var.value_reference] = name
 
     def integer(self, name: str, description: str, start: int) -> None:
         """Declare a fixed Integer parameter stored as attribute ``name``."""
@@ -113,8 +118,26 @@ class PhysicsSlave(Fmi2Slave):
     def on_inputs(self) -> None:
         """Recompute direct-feedthrough outputs after inputs were set (default: nothing)."""
 
+    # -- value access: attribute look-ups without pythonfmu's per-variable closures ------------
+    def get_real(self, vrs):
+        names = self._reals
+        try:
+            return [getattr(self, names[vr]) for vr in vrs]
+        except KeyError:
+            bad = [vr for vr in vrs if vr not in names]
+            self.log(f"{self.instance_name}: fmi2GetReal: value reference(s) {bad} are not Real "
+                     "variables of this FMU", Fmi2Status.error)
+            return [getattr(self, names[vr]) if vr in names else math.nan for vr in vrs]
+
     def set_real(self, vrs, values):
-        super().set_real(vrs, values)
+        names = self._settable
+        for vr, value in zip(vrs, values):
+            name = names.get(vr)
+            if name is None:
+                self.log(f"{self.instance_name}: fmi2SetReal: value reference {vr} is not a "
+                         "Real input or parameter of this FMU", Fmi2Status.error)
+                continue
+            setattr(self, name, value)
         if self._initialized and self._failed is None:
             self._guard("input update", self.on_inputs)
 
