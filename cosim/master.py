@@ -298,6 +298,7 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
 def unpack(fmu: Path) -> str:
     """Extract ``fmu`` once beside itself and keep it: the Python modules an FMU imports stay
     cached in this process, so their files must outlive the run (and serve the next one)."""
+    fmu = fmu.resolve()          # fmpy needs an absolute resource URI
     stat = fmu.stat()
     stamp = f"{stat.st_size} {stat.st_mtime_ns}"
     folder = fmu.parent / f".{fmu.stem}.unpacked"

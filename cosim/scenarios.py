@@ -193,7 +193,7 @@ SCENARIO_TYPES = {t.name: t for t in (
     ScenarioType(
         "sine_with_dwell", "sine_with_dwell",
         "FMVSS 126 sine with dwell: 0.7 Hz sine, 0.5 s dwell at the second peak",
-        (_speed(80.0), _amplitude(180.0, "handwheel amplitude"),
+        (_speed(80.0), _amplitude(125.0, "handwheel amplitude"),
          Option("frequency", 0.7, "1/s", "steering frequency"),
          Option("dwell", 0.5, "s", "dwell at the second peak"), _RATIO, _START, _STOP),
         FISHHOOK_METRICS, HANDLING_FIGURES, 1.75),

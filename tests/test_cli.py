@@ -161,3 +161,12 @@ def test_other_manoeuvres_run(tmp_path, fmu_dir, scenario):
                  "--out", str(out), "--build-dir", str(fmu_dir)]) == 0
     csv = read_csv(out / f"{scenario}_conventional.csv")
     assert np.abs(csv["manoeuvre.steering_wheel_angle"]).max() > 0.1
+
+
+def test_defaults_work_from_a_fresh_folder(tmp_path, monkeypatch):
+    """As a new user runs it: relative build/ and results/ folders in the working directory."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["fishhook", "--suspension", "conventional", "--stop-time", "0.05",
+                 "--no-plots"]) == 0
+    assert (tmp_path / "results" / "fishhook_conventional.csv").is_file()
+    assert (tmp_path / "build" / "fmus" / "vehicle9dof.fmu").is_file()
