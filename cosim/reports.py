@@ -35,9 +35,15 @@ def plot(scenario: Scenario, runs: dict[str, Result], fig: Figure, path: Path,
          references: dict[str, Result] | None = None) -> None:
     """One figure; ``references`` (optional) are overlaid dashed."""
     figure, ax = plt.subplots(figsize=(7.0, 3.6), layout="constrained")
+    if fig.column.startswith("manoeuvre."):    # the input: the same for every run
+        runs = dict(list(runs.items())[:1])
+        references = None
     for name, result in runs.items():
         x, xlabel = _x(result, scenario, fig)
-        ax.plot(x, result[fig.column] * fig.scale, lw=1.4, **STYLE.get(name, {"label": name}))
+        style = STYLE.get(name, {"label": name})
+        if fig.column.startswith("manoeuvre."):
+            style = {"color": "k"}
+        ax.plot(x, result[fig.column] * fig.scale, lw=1.4, **style)
         if references and name in references:
             ref = references[name]
             xr, _ = _x(ref, scenario, fig)
@@ -51,7 +57,8 @@ def plot(scenario: Scenario, runs: dict[str, Result], fig: Figure, path: Path,
     title = f"Fig. {fig.number}: " if fig.number else ""
     ax.set_title(f"{title}{scenario.name.replace('_', ' ')}: {fig.label.split(' [')[0]}")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    if not fig.column.startswith("manoeuvre."):
+        ax.legend(loc="best", fontsize="small")
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=110)
     plt.close(figure)
