@@ -14,10 +14,10 @@ from tqdm import tqdm
 
 from cosim import config as configuration
 from cosim.build import DEFAULT_BUILD_DIR, build_all
-from cosim.master import SimulationError
+from cosim.master import ALGORITHMS, EXTRAPOLATION, SimulationError
 from cosim.results import (csv_path, format_table, metrics, summary, summary_path, write_csv,
                            write_summary)
-from cosim.run import DEFAULT_STEP, run_scenario
+from cosim.run import DEFAULT_ALGORITHM, DEFAULT_EXTRAPOLATION, DEFAULT_STEP, run_scenario
 from cosim.scenarios import SCENARIO_TYPES, ScenarioType
 from cosim.system import SUSPENSIONS
 
@@ -66,8 +66,15 @@ def _add_scenario(sub, st: ScenarioType) -> None:
             {"type": _positive if o.name in ("forward_speed", "stop_time") else _number}
         group.add_argument(flag, dest=o.name, default=None,
                            help=f"{o.help} (default: {shown})", **kwargs)
-    p.add_argument("--step", type=_positive, default=None,
-                   help=f"communication step [s] (default: {DEFAULT_STEP:g})")
+    master = p.add_argument_group("master algorithm (docs/cosimulation.md)")
+    master.add_argument("--step", type=_positive, default=None,
+                        help=f"communication step [s] (default: {DEFAULT_STEP:g})")
+    master.add_argument("--algorithm", choices=ALGORITHMS, default=None,
+                        help=f"coupling scheme (default: {DEFAULT_ALGORITHM})")
+    master.add_argument("--extrapolation", type=int, choices=sorted(EXTRAPOLATION),
+                        default=None, help="order of the input extrapolation to the step "
+                                           f"midpoint, Jacobi only (default: "
+                                           f"{DEFAULT_EXTRAPOLATION})")
     p.add_argument("--config", type=Path, default=None,
                    help="TOML file with vehicle, tyre, damper, hydraulics, scenario and master "
                         "settings (python -m cosim config prints the defaults)")
@@ -127,6 +134,9 @@ def _run(args) -> int:
                  if getattr(args, o.name) is not None}}
     scenario = st.build(**values)
     step = args.step or cfg.master.get("step", DEFAULT_STEP)
+    algorithm = args.algorithm or cfg.master.get("algorithm", DEFAULT_ALGORITHM)
+    extrapolation = args.extrapolation if args.extrapolation is not None else \
+        cfg.master.get("extrapolation", DEFAULT_EXTRAPOLATION)
     tyre = dict(cfg.fmus.get("tyre", {}))
     if args.tir is not None:
         if not Path(args.tir).is_file():
@@ -149,7 +159,8 @@ def _run(args) -> int:
                 scenario, suspension, step=step, tyre=tyre, vehicle=cfg.fmus.get("vehicle"),
                 suspension_parameters=cfg.fmus.get(
                     "hydraulics" if suspension == "his" else "damper"),
-                build_dir=args.build_dir, progress=update)
+                build_dir=args.build_dir, progress=update, algorithm=algorithm,
+                extrapolation=extrapolation)
         finally:
             close()
         warnings = [f"{r.instance}: {r.message}" for r in log if r.status == "warning"]
@@ -162,7 +173,8 @@ def _run(args) -> int:
             cavitated = bool(result["suspension.cavitation"].max() > 0)
             notes[suspension].insert(0, "cavitation: " + ("yes, a chamber reached the vapour "
                                                           "pressure" if cavitated else "no"))
-    settings = {"scenario": scenario.settings, "master": {"step": step, "coupling": "jacobi"},
+    settings = {"scenario": scenario.settings, "master": {"step": step, "algorithm": algorithm,
+                                                   "extrapolation": extrapolation},
                 "config_file": cfg.source,
                 **{section: dict(v) for section, v in cfg.fmus.items()},
                 "tyre": tyre}

@@ -14,13 +14,19 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from cosim.master import ALGORITHMS, EXTRAPOLATION
+from cosim.run import DEFAULT_ALGORITHM, DEFAULT_EXTRAPOLATION, DEFAULT_STEP
 from cosim.scenarios import SCENARIO_TYPES
 
 # config section -> FMU, and the FMU parameters a section may not set (the scenario sets them)
 FMU_SECTIONS = {"vehicle": "vehicle9dof", "tyre": "tyre_mf", "damper": "conventional_damper",
                 "hydraulics": "his_hydraulics"}
 _NOT_CONFIGURABLE = {"vehicle": {"forward_speed", "steering_ratio"}, "tyre": {"side"}}
-MASTER_DEFAULTS = {"step": 1e-3}
+MASTER_DEFAULTS = {"step": DEFAULT_STEP, "algorithm": DEFAULT_ALGORITHM,
+                   "extrapolation": DEFAULT_EXTRAPOLATION}
+_MASTER_HELP = {"step": "communication step [s]",
+                "algorithm": "coupling scheme (jacobi | gauss-seidel)",
+                "extrapolation": "input extrapolation order 0 | 1 | 2 (Jacobi only)"}
 
 
 @dataclass
@@ -58,7 +64,16 @@ def load(path: Path, fmus: dict[str, Path]) -> Config:
         if key not in MASTER_DEFAULTS:
             raise ValueError(f"{path}: [master] unknown key {key!r}; known: "
                              f"{', '.join(MASTER_DEFAULTS)}")
-        cfg.master[key] = _number(path, "master", key, value)
+        if key == "algorithm":
+            if value not in ALGORITHMS:
+                raise ValueError(f"{path}: [master] algorithm = {value!r} must be one of "
+                                 f"{', '.join(ALGORITHMS)}")
+        elif key == "extrapolation":
+            if value not in EXTRAPOLATION or isinstance(value, bool):
+                raise ValueError(f"{path}: [master] extrapolation = {value!r} must be 0, 1 or 2")
+        else:
+            value = _number(path, "master", key, value)
+        cfg.master[key] = value
     for name, values in data.get("scenario", {}).items():
         if name not in SCENARIO_TYPES:
             raise ValueError(f"{path}: unknown scenario [scenario.{name}]; known: "
@@ -115,7 +130,7 @@ def default_text(fmus: dict[str, Path]) -> str:
     out = ["# his-cosim run configuration: every setting with its default (SI units).",
            "# Use with: python -m cosim <scenario> --config FILE; command-line options win.",
            "", "[master]",
-           _line("step", MASTER_DEFAULTS["step"], "communication step [s]")]
+           *(_line(k, v, _MASTER_HELP[k]) for k, v in MASTER_DEFAULTS.items())]
     for name, st in SCENARIO_TYPES.items():
         out += ["", f"[scenario.{name}]", f"# {st.description}"]
         for o in st.options:

@@ -6,7 +6,9 @@ point the bus is made consistent (:meth:`Bus.exchange`: instances are read in th
 exchange order, each after its inputs were set from the bus, so direct feed-through such as
 slip angle -> tyre force is resolved in one pass), recorded, and then the instances step:
 
-- ``jacobi``: every instance steps from t to t + h with its inputs held at their values at t;
+- ``jacobi``: every instance steps from t to t + h with its inputs held at their values at t,
+  or (``extrapolation`` 1 or 2) at the linear or quadratic extrapolation of the last
+  communication points to the step's midpoint t + h/2;
 - ``gauss-seidel``: instances step one after the other in the system's component order, each
   with the inputs the bus holds at that moment, so later ones see the earlier ones' outputs
   at t + h.
@@ -166,8 +168,11 @@ class Bus:
         for target, conns in incoming.items():
             buffer = np.zeros(len(conns))
             gather = np.array([index[f"{c.source}.{c.output}"] for c in conns])
-            self._writes[target] = (instances[target], instances[target].vr([c.input for c in conns]),
-                                    gather, buffer, _pointer(buffer))
+            hold = np.array([not c.extrapolate for c in conns])
+            self._writes[target] = (instances[target],
+                                    instances[target].vr([c.input for c in conns]),
+                                    gather, buffer, _pointer(buffer), hold)
+        self.history = np.zeros((3, len(self.row)))   # consistent rows at t, t - h, t - 2h
         self.order = [n for n in system.exchange_order()]
         position = {n: k for k, n in enumerate(self.order)}
         # instances fed by one read later in the order: set and read once more at the end
@@ -186,8 +191,26 @@ class Bus:
     def write(self, name: str) -> None:
         """Set the inputs of ``name`` from the bus."""
         if name in self._writes:
-            inst, vrs, gather, buffer, ptr = self._writes[name]
+            inst, vrs, gather, buffer, ptr, _ = self._writes[name]
             np.take(self.row, gather, out=buffer)
+            inst.set(vrs, ptr)
+
+    def remember(self, first: bool = False) -> None:
+        """Push the consistent row into the history (the first one fills it)."""
+        if first:
+            self.history[:] = self.row
+        else:
+            self.history[2] = self.history[1]
+            self.history[1] = self.history[0]
+            self.history[0] = self.row
+
+    def write_extrapolated(self, coefficients: np.ndarray) -> None:
+        """Set every input to the polynomial extrapolation of its history to the step's
+        midpoint (inputs marked hold keep their value at the step start)."""
+        mid = coefficients @ self.history
+        for inst, vrs, gather, buffer, ptr, hold in self._writes.values():
+            np.take(mid, gather, out=buffer)
+            buffer[hold] = self.row[gather[hold]]
             inst.set(vrs, ptr)
 
     def exchange(self) -> None:
@@ -240,12 +263,15 @@ class Result:
 
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
+# Lagrange weights of u(t), u(t - h), u(t - 2h) for u(t + h/2): zero, first, second order.
+EXTRAPOLATION = {0: np.array([1.0, 0.0, 0.0]), 1: np.array([1.5, -0.5, 0.0]),
+                 2: np.array([1.875, -1.25, 0.375])}
 
 
 def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: float,
              progress: Callable[[float], None] | None = None,
-             log: list[LogRecord] | None = None,
-             algorithm: str = "jacobi") -> tuple[Result, list[LogRecord]]:
+             log: list[LogRecord] | None = None, algorithm: str = "jacobi",
+             extrapolation: int = 0) -> tuple[Result, list[LogRecord]]:
     """Run ``system`` from 0 to ``stop_time`` (rounded up to whole steps) with step ``step``.
 
     ``fmus`` maps FMU names to built ``.fmu`` files. Returns the recorded outputs and the log
@@ -254,6 +280,10 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
     """
     if algorithm not in ALGORITHMS:
         raise SimulationError(f"algorithm = {algorithm!r} is not one of {', '.join(ALGORITHMS)}")
+    if extrapolation not in EXTRAPOLATION:
+        raise SimulationError(f"extrapolation = {extrapolation!r} is not one of 0, 1, 2")
+    if extrapolation and algorithm != "jacobi":
+        raise SimulationError("input extrapolation is available with Jacobi coupling only")
     if not (step > 0 and math.isfinite(step)):
         raise SimulationError(f"communication step = {step!r} s must be positive")
     if not (stop_time > 0 and math.isfinite(stop_time)):
@@ -273,10 +303,14 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
         _initialise(system, instances, bus, stop_time)
         recorder = Recorder(bus, n_steps + 1)
         steppers = [instances[c.name] for c in system.components]
+        weights = EXTRAPOLATION[extrapolation]
         for k in range(n_steps):
             t = k * step
             bus.exchange()
             recorder.sample(t)
+            if extrapolation:
+                bus.remember(first=k == 0)
+                bus.write_extrapolated(weights)
             if algorithm == "jacobi":
                 for inst in steppers:
                     inst.do_step(t, step)

@@ -8,14 +8,18 @@ from cosim.master import LogRecord, Result, simulate
 from cosim.scenarios import Scenario
 from cosim.system import SUSPENSIONS, vehicle_system
 
-DEFAULT_STEP = 1e-3  # s; see docs/cosimulation.md
+# Defaults chosen by measurement: docs/cosimulation.md
+DEFAULT_STEP = 1e-3  # s
+DEFAULT_ALGORITHM = "jacobi"
+DEFAULT_EXTRAPOLATION = 1
 
 
 def run_scenario(scenario: Scenario, suspension: str, step: float = DEFAULT_STEP,
                  tyre: dict | None = None, vehicle: dict | None = None,
                  suspension_parameters: dict | None = None,
-                 build_dir: Path = DEFAULT_BUILD_DIR,
-                 progress=None) -> tuple[Result, list[LogRecord]]:
+                 build_dir: Path = DEFAULT_BUILD_DIR, progress=None,
+                 algorithm: str = DEFAULT_ALGORITHM,
+                 extrapolation: int = DEFAULT_EXTRAPOLATION) -> tuple[Result, list[LogRecord]]:
     """Simulate ``scenario`` on the car with ``suspension`` ('his' or 'conventional').
 
     ``tyre``, ``vehicle`` and ``suspension_parameters`` are FMU parameter values; the
@@ -29,4 +33,5 @@ def run_scenario(scenario: Scenario, suspension: str, step: float = DEFAULT_STEP
                             vehicle={**(vehicle or {}), **scenario.vehicle_parameters()},
                             tyre=tyre, suspension_parameters=suspension_parameters,
                             manoeuvre=scenario.manoeuvre_parameters())
-    return simulate(system, fmus, scenario.stop_time, step, progress=progress)
+    return simulate(system, fmus, scenario.stop_time, step, progress=progress,
+                    algorithm=algorithm, extrapolation=extrapolation)

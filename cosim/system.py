@@ -23,10 +23,14 @@ class Component:
 
 @dataclass(frozen=True)
 class Connection:
+    """``source.output -> target.input``; ``extrapolate`` False keeps the value at the step start
+    even when the master extrapolates (a displacement its consumer moves with the velocity)."""
+
     source: str
     output: str
     target: str
     input: str
+    extrapolate: bool = True
 
 
 @dataclass
@@ -74,9 +78,12 @@ def vehicle_system(suspension: str, vehicle: dict | None = None, tyre: dict | No
         tyre_name = f"tyre_{w}"
         connections += [
             c("manoeuvre", f"road_z_{w}", "vehicle", f"road_z_{w}"),
-            c("vehicle", f"strut_displacement_{w}", "suspension", f"strut_displacement_{w}"),
-            c("vehicle", f"strut_velocity_{w}", "suspension", f"strut_velocity_{w}"),
-            c("suspension", f"strut_force_{w}", "vehicle", f"strut_force_{w}"),
+            c("vehicle", f"strut_displacement_{w}", "suspension", f"strut_displacement_{w}",
+              extrapolate=False),
+            c("vehicle", f"strut_velocity_{w}", "suspension", f"strut_velocity_{w}",
+              extrapolate=False),
+            c("suspension", f"strut_force_{w}", "vehicle", f"strut_force_{w}",
+              extrapolate=False),
             *(c("vehicle", f"{v}_{w}", tyre_name, v) for v in ("Fz", "kappa", "alpha", "gamma", "Vx")),
             *(c(tyre_name, v, "vehicle", f"{v}_{w}") for v in ("Fx", "Fy", "Mz")),
         ]
