@@ -209,6 +209,8 @@ class Bus:
         midpoint (inputs marked hold keep their value at the step start)."""
         mid = coefficients @ self.history
         for inst, vrs, gather, buffer, ptr, hold in self._writes.values():
+            if hold.all():
+                continue                     # already set at the step start
             np.take(mid, gather, out=buffer)
             buffer[hold] = self.row[gather[hold]]
             inst.set(vrs, ptr)

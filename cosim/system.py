@@ -73,7 +73,7 @@ def vehicle_system(suspension: str, vehicle: dict | None = None, tyre: dict | No
     ]
     c = Connection
     connections = [c("manoeuvre", "steering_wheel_angle", "vehicle", "steering_wheel_angle"),
-                   c("vehicle", "roll_rate", "manoeuvre", "roll_rate")]
+                   c("vehicle", "roll_rate", "manoeuvre", "roll_rate", extrapolate=False)]
     for w in WHEELS:
         tyre_name = f"tyre_{w}"
         connections += [
@@ -84,7 +84,9 @@ def vehicle_system(suspension: str, vehicle: dict | None = None, tyre: dict | No
               extrapolate=False),
             c("suspension", f"strut_force_{w}", "vehicle", f"strut_force_{w}",
               extrapolate=False),
-            *(c("vehicle", f"{v}_{w}", tyre_name, v) for v in ("Fz", "kappa", "alpha", "gamma", "Vx")),
+            # the tyre is algebraic: its inputs only matter at communication points
+            *(c("vehicle", f"{v}_{w}", tyre_name, v, extrapolate=False)
+              for v in ("Fz", "kappa", "alpha", "gamma", "Vx")),
             *(c(tyre_name, v, "vehicle", f"{v}_{w}") for v in ("Fx", "Fy", "Mz")),
         ]
     read_order = ["manoeuvre", "vehicle", "suspension", *(f"tyre_{w}" for w in WHEELS)]
