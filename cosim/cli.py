@@ -15,8 +15,8 @@ from tqdm import tqdm
 from cosim import config as configuration
 from cosim.build import DEFAULT_BUILD_DIR, build_all
 from cosim.master import ALGORITHMS, EXTRAPOLATION, SimulationError
-from cosim.results import (csv_path, format_table, metrics, summary, summary_path, write_csv,
-                           write_summary)
+from cosim.results import (csv_path, deviations, format_deviations, format_table, metrics,
+                           summary, summary_path, write_csv, write_summary)
 from cosim.run import DEFAULT_ALGORITHM, DEFAULT_EXTRAPOLATION, DEFAULT_STEP, run_scenario
 from cosim.scenarios import SCENARIO_TYPES, ScenarioType
 from cosim.system import SUSPENSIONS
@@ -83,6 +83,9 @@ def _add_scenario(sub, st: ScenarioType) -> None:
     p.add_argument("--out", type=Path, default=Path("results"), help="folder for the results")
     p.add_argument("--force", action="store_true", help="overwrite existing result files")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--reference", action="store_true",
+                   help="also solve the monolithic reference (one stiff ODE of the same models) "
+                        "and report the co-simulation's deviation from it")
     p.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
                    help="where the FMUs are built and cached")
 
@@ -100,6 +103,16 @@ def _parser() -> argparse.ArgumentParser:
                          formatter_class=_HelpFormatter)
     cfg.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
                      help="where the FMUs are built and cached")
+    modes = sub.add_parser("modes", help="natural frequencies and damping of the body, wheel "
+                           "and fluid modes, HIS and conventional side by side",
+                           formatter_class=_HelpFormatter)
+    modes.add_argument("--config", type=Path, default=None,
+                       help="TOML file with vehicle and tyre settings")
+    modes.add_argument("--lateral", choices=("tyres", "locked"), default="tyres",
+                       help="lateral and yaw motion on linearised tyres, or held (fixed roll "
+                            "axis, as the hand formulas assume)")
+    modes.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
+                       help="where the FMUs are built and cached")
     build = sub.add_parser("build", help="build the FMUs into build/fmus (only stale ones)",
                            formatter_class=_HelpFormatter)
     build.add_argument("--force", action="store_true", help="rebuild even if up to date")
@@ -151,7 +164,7 @@ def _run(args) -> int:
     if existing and not args.force:
         raise ValueError(f"{existing[0]} exists: choose another --out or pass --force")
 
-    results, values_by_run, notes = {}, {}, {}
+    results, values_by_run, notes, references = {}, {}, {}, {}
     for suspension in suspensions:
         update, close = _progress(f"{scenario.name} {suspension}", scenario.stop_time)
         try:
@@ -168,6 +181,13 @@ def _run(args) -> int:
             print(f"warning: {w}", file=sys.stderr)
         results[suspension] = result
         values_by_run[suspension] = metrics(result, scenario)
+        if args.reference:
+            from cosim.reference import reference_run
+
+            references[suspension] = reference_run(
+                scenario, suspension, vehicle=cfg.fmus.get("vehicle"), tyre=tyre,
+                suspension_parameters=cfg.fmus.get(
+                    "hydraulics" if suspension == "his" else "damper"), sample_step=step)
         notes[suspension] = warnings
         if suspension == "his" and "suspension.cavitation" in result.columns:
             cavitated = bool(result["suspension.cavitation"].max() > 0)
@@ -180,16 +200,21 @@ def _run(args) -> int:
                 "tyre": tyre}
     for suspension, result in results.items():
         write_csv(result, csv_path(args.out, scenario, suspension))
-    write_summary(summary(scenario, values_by_run, settings, notes),
-                  summary_path(args.out, scenario))
+    data = summary(scenario, values_by_run, settings, notes)
+    if references:
+        data["reference"] = {s: deviations(results[s], references[s], scenario)
+                             for s in references}
+    write_summary(data, summary_path(args.out, scenario))
     print(format_table(scenario, values_by_run))
+    for suspension, dev in data.get("reference", {}).items():
+        print(format_deviations(scenario, suspension, dev))
     for suspension, lines in notes.items():
         if lines and lines[0].startswith("cavitation"):
             print(f"{suspension}: {lines[0]}")
     if not args.no_plots:
         from cosim.reports import plot_all
 
-        plot_all(scenario, results, args.out)
+        plot_all(scenario, results, args.out, references)
     print(f"results in {args.out}/")
     return 0
 
@@ -200,6 +225,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "build":
             for name, path in build_all(args.build_dir, force=args.force).items():
                 print(f"{name}: {path}")
+            return 0
+        if args.command == "modes":
+            from cosim.modes import report
+
+            cfg = configuration.load(args.config, build_all(args.build_dir)) if args.config \
+                else configuration.Config()
+            tyre = dict(cfg.fmus.get("tyre", {}))
+            print(report(cfg.fmus.get("vehicle"), tyre or None, lateral=args.lateral))
             return 0
         if args.command == "config":
             sys.stdout.write(configuration.default_text(build_all(args.build_dir)))

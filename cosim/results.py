@@ -99,3 +99,32 @@ def format_table(scenario: Scenario, values: dict[str, dict[str, float]]) -> str
             row += f" {diff:+12.1f}%"
         lines.append(row)
     return "\n".join(lines)
+
+
+def deviations(cosim: Result, ref: Result, scenario: Scenario) -> dict:
+    """Per summary metric: its value in both runs, the difference, and the largest absolute and
+    relative (to the reference's peak) deviation of the metric's time series."""
+    out = {}
+    for m in scenario.metrics:
+        a, b = cosim[m.column], ref[m.column]
+        n = min(len(a), len(b))
+        worst = float(abs(a[:n] - b[:n]).max())
+        peak = float(abs(b[:n]).max())
+        va, vb = m.evaluate(a), m.evaluate(b)
+        out[m.name] = {"column": m.column, "unit": m.unit, "cosim": va, "reference": vb,
+                       "metric_rel": abs(va - vb) / abs(vb) if vb else float("nan"),
+                       "max_abs": worst, "max_rel": worst / peak if peak else float("nan")}
+    return out
+
+
+def format_deviations(scenario: Scenario, suspension: str, dev: dict) -> str:
+    """Co-simulation against the monolithic reference, metric by metric."""
+    lines = [f"{scenario.name} ({suspension}) against the monolithic reference:",
+             f"  {'metric':<20} {'unit':>7} {'co-sim':>11} {'reference':>11} {'metric':>8}"
+             f" {'max |dev|':>11} {'of peak':>8}"]
+    for m in scenario.metrics:
+        d = dev[m.name]
+        lines.append(f"  {m.name:<20} {m.display_unit:>7} {d['cosim'] * m.display_scale:11.4g} "
+                     f"{d['reference'] * m.display_scale:11.4g} {d['metric_rel'] * 100:7.3f}% "
+                     f"{d['max_abs'] * m.display_scale:11.3g} {d['max_rel'] * 100:7.3f}%")
+    return "\n".join(lines)

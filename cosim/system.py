@@ -80,8 +80,7 @@ def vehicle_system(suspension: str, vehicle: dict | None = None, tyre: dict | No
             c("manoeuvre", f"road_z_{w}", "vehicle", f"road_z_{w}"),
             c("vehicle", f"strut_displacement_{w}", "suspension", f"strut_displacement_{w}",
               extrapolate=False),
-            c("vehicle", f"strut_velocity_{w}", "suspension", f"strut_velocity_{w}",
-              extrapolate=False),
+            c("vehicle", f"strut_velocity_{w}", "suspension", f"strut_velocity_{w}"),
             c("suspension", f"strut_force_{w}", "vehicle", f"strut_force_{w}",
               extrapolate=False),
             # the tyre is algebraic: its inputs only matter at communication points

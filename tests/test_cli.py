@@ -170,3 +170,26 @@ def test_defaults_work_from_a_fresh_folder(tmp_path, monkeypatch):
                  "--no-plots"]) == 0
     assert (tmp_path / "results" / "fishhook_conventional.csv").is_file()
     assert (tmp_path / "build" / "fmus" / "vehicle9dof.fmu").is_file()
+
+
+def test_reference_beside_the_cosimulation(tmp_path, fmu_dir, capsys):
+    out = tmp_path / "ref"
+    assert main(["fishhook", "--reference", "--suspension", "conventional", "--stop-time", "2.0",
+                 "--out", str(out), "--build-dir", str(fmu_dir)]) == 0
+    assert "against the monolithic reference" in capsys.readouterr().out
+    data = json.loads((out / "fishhook_summary.json").read_text())
+    dev = data["reference"]["conventional"]
+    assert set(dev) == set(data["metrics"]["conventional"])
+    for name in ("peak_roll_angle", "peak_lateral_accel", "min_rcf"):
+        assert dev[name]["metric_rel"] < 0.01
+    assert dev["peak_roll_angle"]["max_rel"] < 0.01
+    assert dev["peak_roll_angle"]["cosim"] == data["metrics"]["conventional"][
+        "peak_roll_angle"]["value"]
+
+
+def test_modes_command_prints_both_suspensions(fmu_dir, capsys):
+    assert main(["modes", "--build-dir", str(fmu_dir)]) == 0
+    text = capsys.readouterr().out
+    for mode in ("bounce", "roll", "pitch", "wheel hop"):
+        assert mode in text
+    assert "HIS fluid modes" in text

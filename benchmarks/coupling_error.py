@@ -1,0 +1,65 @@
+"""Coupling error of the co-simulation against the monolithic reference (docs/cosimulation.md).
+
+    python benchmarks/coupling_error.py            # every case, about 4 minutes
+    python benchmarks/coupling_error.py fishhook his
+
+For each scenario and suspension: the largest roll-angle difference over the run relative to the
+peak roll ("history"), and the relative errors of peak roll angle, peak lateral acceleration and
+minimum RCF (fishhook), for each communication step and coupling scheme. A run that diverges or
+trips an FMU limit is reported as unstable.
+"""
+import sys
+
+import numpy as np
+
+from cosim.master import Result, SimulationError
+from cosim.reference import compare, reference_run
+from cosim.run import run_scenario
+from cosim.scenarios import bump, fishhook
+
+STEPS = (0.5e-3, 1e-3, 1.5e-3, 2e-3)
+SCHEMES = (("jacobi", 0), ("jacobi", 1), ("jacobi", 2), ("gauss-seidel", 0))
+METRICS = ("peak_roll_angle", "peak_lateral_accel", "min_rcf")
+
+
+def on_samples_of(result: Result, ref: Result) -> tuple[Result, Result]:
+    """Both results on the communication points they share (reference sampled every 1 ms)."""
+    idx = np.round(result.time / (ref.time[1] - ref.time[0])).astype(int)
+    ok = (np.abs(result.time - ref.time[np.minimum(idx, len(ref.time) - 1)]) < 1e-9) & \
+         (idx < len(ref.time))
+    return (Result(result.time[ok], result.columns, result.data[ok]),
+            Result(ref.time[idx[ok]], ref.columns, ref.data[idx[ok]]))
+
+
+def main(argv):
+    names = argv[1:2] or ["fishhook", "bump"]
+    suspensions = argv[2:3] or ["conventional", "his"]
+    print("| scenario | suspension | step | scheme | roll history | peak roll | peak a_y | min RCF |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in names:
+        scenario = {"fishhook": fishhook, "bump": bump}[name]()
+        metrics = [m for m in scenario.metrics if m.name in METRICS]
+        for suspension in suspensions:
+            ref = reference_run(scenario, suspension)
+            for step in STEPS:
+                for algorithm, order in SCHEMES:
+                    scheme = f"{algorithm} {order}" if algorithm == "jacobi" else algorithm
+                    row = f"| {name} | {suspension} | {step * 1e3:g} ms | {scheme} |"
+                    try:
+                        result, _ = run_scenario(scenario, suspension, step=step,
+                                                 algorithm=algorithm, extrapolation=order)
+                    except SimulationError:
+                        print(row + " unstable | | | |", flush=True)
+                        continue
+                    cs, rs = on_samples_of(result, ref)
+                    c = compare(cs, rs, ["vehicle.roll"], metrics)
+                    history = c["columns"]["vehicle.roll"]["max_rel"]
+                    cells = [f"{c['metrics'][m]['rel'] * 100:.3f} %" if m in c["metrics"] else "-"
+                             for m in METRICS]
+                    flag = " (unstable)" if history > 0.05 else ""
+                    print(row + f" {history * 100:.3f} %{flag} | " + " | ".join(cells) + " |",
+                          flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv)

@@ -1,0 +1,217 @@
+"""Modal analysis: the monolithic car (cosim.reference.Car) linearised about static equilibrium.
+
+The Jacobian of the reference ODE at rest, straight running at the forward speed (tyre forces
+linearised about zero slip, HIS network at rest), gives the eigenvalues. Each mode is named from
+its eigenvector by energy participation: the kinetic energy of each mechanical coordinate and
+the energy of the fluid (node compliances and pipe inertances). The earth-fixed lateral position
+and the yaw angle are dropped (nothing depends on them: two zero eigenvalues). See
+docs/reference.md.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cosim.reference import Car
+from fmus.his_hydraulics import model as his
+from fmus.manoeuvre.model import ManoeuvreParams
+from fmus.vehicle9dof.model import N_STATES, VehicleParams
+
+LATERAL = ("tyres", "locked")
+_DROPPED = {"tyres": (0, 8), "locked": (0, 8, 9, 17)}   # Y, psi (and v, r when locked)
+# velocity state index -> the coordinate it belongs to (inertias in _inertias)
+_VELOCITIES = ((9, "lateral"), (10, "bounce"), (11, "wheel_fl"), (12, "wheel_fr"),
+               (13, "wheel_rl"), (14, "wheel_rr"), (15, "roll"), (16, "pitch"), (17, "yaw"))
+# wheel patterns (fl, fr, rl, rr) that name a wheel-dominated mode
+_WHEEL_PATTERNS = {
+    "front hop": (1, 1, 0, 0), "rear hop": (0, 0, 1, 1),
+    "front tramp": (1, -1, 0, 0), "rear tramp": (0, 0, 1, -1),
+    "wheel hop": (1, 1, 1, 1), "wheel pitch hop": (1, 1, -1, -1),
+    "wheel tramp": (1, -1, 1, -1), "warp": (1, -1, -1, 1),
+}
+FLUID_SHARE = 0.5      # a mode whose fluid energy share exceeds this is a fluid mode
+ZERO = 1e-3            # 1/s: smaller eigenvalues are the circuits' conserved oil inventories
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One eigenvalue (one of a complex pair): undamped natural frequency |lambda|/(2 pi),
+    damping ratio -Re(lambda)/|lambda| (1 for a real eigenvalue), and the energy share of each
+    coordinate (bounce, roll, pitch, lateral, yaw, wheel_<w>, fluid; sums to 1)."""
+
+    name: str
+    frequency_hz: float
+    damping_ratio: float
+    eigenvalue: complex
+    participation: dict
+
+    @property
+    def is_fluid(self) -> bool:
+        return self.participation.get("fluid", 0.0) > FLUID_SHARE
+
+
+class LockedCar(Car):
+    """The car with lateral and yaw motion held by ideal constraint forces at the front and
+    rear contact patches (a lateral force per axle, split equally between its wheels) that keep
+    dv/dt = dr/dt = 0: the roll axis cannot move sideways."""
+
+    def _vehicle_rhs(self, x, y, signals, strut=None):
+        if strut is None:
+            strut, _ = self._strut_forces(x, y)
+        inp = self._inputs(x, *signals, strut)
+        base = np.array(self.vehicle.derivatives(x, inp))
+        cols = []
+        for wheels in ((0, 1), (2, 3)):   # derivatives are linear in the tyre forces
+            fy = list(inp.Fy)
+            for i in wheels:
+                fy[i] += 0.5
+            cols.append(np.array(self.vehicle.derivatives(x, inp._replace(Fy=tuple(fy)))) - base)
+        G = np.column_stack(cols)
+        force = np.linalg.solve(G[[9, 17]], -base[[9, 17]])
+        return base + G @ force
+
+
+def _car(suspension, vehicle, tyre, suspension_parameters, lateral) -> Car:
+    if lateral not in LATERAL:
+        raise ValueError(f"lateral = {lateral!r} is not one of {', '.join(LATERAL)}")
+    vehicle = dict(vehicle or {})
+    speed = vehicle.get("forward_speed", VehicleParams().forward_speed)
+    manoeuvre = ManoeuvreParams(scenario="straight", forward_speed=speed)
+    cls = LockedCar if lateral == "locked" else Car
+    return cls(suspension, manoeuvre, vehicle, tyre, suspension_parameters)
+
+
+def linearise(car: Car, lateral: str = "tyres") -> tuple[np.ndarray, np.ndarray]:
+    """State matrix about the car's rest state and the indices (into the car's state) kept."""
+    keep = np.array([i for i in range(car.n) if i not in _DROPPED[lateral]])
+    J = car.jac(0.0, car.x0, central=True)
+    return J[np.ix_(keep, keep)], keep
+
+
+def _inertias(car: Car) -> dict[str, float]:
+    v, p = car.vehicle, car.vehicle.params
+    wheel = p.unsprung_mass
+    return {"lateral": v.mass, "bounce": p.sprung_mass, "roll": v.ix_ra, "pitch": p.Iyy,
+            "yaw": v.iz_tot, "wheel_fl": wheel, "wheel_fr": wheel, "wheel_rl": wheel,
+            "wheel_rr": wheel}
+
+
+def _fluid_energy(car: Car, dX: np.ndarray) -> float:
+    """Energy measure of the fluid part of a (complex) mode shape: node compliance times
+    |pressure amplitude|^2 plus pipe inertance times |flow amplitude|^2, halved."""
+    net, s = car.net, car.scale
+    y0 = car.x0[N_STATES:] * s
+    dy = dX[N_STATES:] * s
+    dx = car.S @ dX[:N_STATES]
+    p0, dpdy, _ = his.node_pressures(net, y0, (0.0,) * 4)
+    dpdx = np.empty((net.N, 4))
+    for j in range(4):
+        e = np.zeros(4)
+        e[j] = 1e-7
+        dpdx[:, j] = (his.node_pressures(net, y0, e)[0] - his.node_pressures(net, y0, -e)[0]) \
+            / 2e-7
+    dp = dpdy * dy[:net.N] + dpdx @ dx
+    compliance = s[:net.N]
+    inertance = 1.0 / net.a_el
+    return 0.5 * float(compliance @ np.abs(dp) ** 2 + inertance @ np.abs(dy[net.N:]) ** 2)
+
+
+def _participation(car: Car, dX: np.ndarray) -> dict[str, float]:
+    inertia = _inertias(car)
+    share = {name: 0.5 * inertia[name] * abs(dX[i]) ** 2 for i, name in _VELOCITIES}
+    if car.suspension == "his":
+        share["fluid"] = _fluid_energy(car, dX)
+    total = sum(share.values()) or 1.0
+    return {k: v / total for k, v in share.items()}
+
+
+def _name(part: dict[str, float], wheels: np.ndarray) -> str:
+    if part.get("fluid", 0.0) > FLUID_SHARE:
+        return "fluid"
+    wheel_share = sum(v for k, v in part.items() if k.startswith("wheel_"))
+    body = max(("bounce", "roll", "pitch", "lateral", "yaw"), key=lambda k: part[k])
+    if part[body] >= wheel_share:
+        return "lateral/yaw" if body in ("lateral", "yaw") else body
+    u = wheels / (np.linalg.norm(wheels) or 1.0)
+    return max(_WHEEL_PATTERNS, key=lambda k: abs(np.vdot(np.array(_WHEEL_PATTERNS[k])
+                                                          / np.linalg.norm(_WHEEL_PATTERNS[k]),
+                                                          u)))
+
+
+def modal_analysis(suspension: str, vehicle: dict | None = None, tyre: dict | None = None,
+                   suspension_parameters: dict | None = None, lateral: str = "tyres"
+                   ) -> list[Mode]:
+    """Modes of the car with ``suspension`` ('his' or 'conventional') at rest, straight ahead at
+    the forward speed, sorted by frequency. ``lateral``: 'tyres' keeps lateral and yaw motion
+    with the tyre forces linearised about zero slip; 'locked' holds them (see LockedCar).
+    Zero eigenvalues (circuit oil inventories) are left out; of a complex pair only the one
+    with positive imaginary part is listed."""
+    car = _car(suspension, vehicle, tyre, suspension_parameters, lateral)
+    A, keep = linearise(car, lateral)
+    values, vectors = np.linalg.eig(A)
+    modes = []
+    for lam, vec in zip(values, vectors.T):
+        if abs(lam) < ZERO or lam.imag < 0.0:
+            continue
+        dX = np.zeros(car.n, dtype=complex)
+        dX[keep] = vec
+        part = _participation(car, dX)
+        mag = abs(lam)
+        zeta = -lam.real / mag + 0.0 if lam.imag > 0.0 else 1.0
+        modes.append(Mode(_name(part, dX[11:15]), mag / (2.0 * math.pi), zeta, complex(lam),
+                          part))
+    modes.sort(key=lambda m: m.frequency_hz)
+    return _unique(modes)
+
+
+def _unique(modes: list[Mode]) -> list[Mode]:
+    """Number repeated names in order of frequency ('fluid 1', 'fluid 2', ...)."""
+    counts: dict[str, int] = {}
+    for m in modes:
+        counts[m.name] = counts.get(m.name, 0) + 1
+    seen: dict[str, int] = {}
+    out = []
+    for m in modes:
+        if counts[m.name] > 1:
+            seen[m.name] = seen.get(m.name, 0) + 1
+            m = Mode(f"{m.name} {seen[m.name]}", m.frequency_hz, m.damping_ratio, m.eigenvalue,
+                     m.participation)
+        out.append(m)
+    return out
+
+
+def format_modes(conventional: list[Mode], his_modes: list[Mode]) -> str:
+    """Side-by-side table of the mechanical modes, then the fluid modes of the HIS."""
+    def cell(m):
+        if m is None:
+            return f"{'-':>9} {'-':>7}"
+        zeta = "real" if m.eigenvalue.imag == 0.0 else f"{m.damping_ratio:.3f}"
+        return f"{m.frequency_hz:9.3f} {zeta:>7}"
+
+    conv = {m.name: m for m in conventional if not m.is_fluid}
+    hism = {m.name: m for m in his_modes if not m.is_fluid}
+    names = list(conv) + [n for n in hism if n not in conv]
+    width = max(len(n) for n in names + ["mode"])
+    head = f"{'mode':<{width}}  {'conventional':^17}  {'HIS':^17}"
+    units = f"{'':<{width}}  {'f [Hz]':>9} {'zeta':>7}  {'f [Hz]':>9} {'zeta':>7}"
+    lines = ["Body and wheel modes (f = |lambda|/2pi, zeta = -Re(lambda)/|lambda|, "
+             "'real' = overdamped):",
+             head, units]
+    for n in names:
+        lines.append(f"{n:<{width}}  {cell(conv.get(n))}  {cell(hism.get(n))}")
+    fluid = [m for m in his_modes if m.is_fluid]
+    lines += ["", f"HIS fluid modes ({len(fluid)}; fluid energy share > {FLUID_SHARE:g}):",
+              f"{'f [Hz]':>10} {'zeta':>7} {'eigenvalue [1/s]':>26}"]
+    for m in fluid:
+        lam = m.eigenvalue
+        zeta = "real" if lam.imag == 0.0 else f"{m.damping_ratio:.3f}"
+        lines.append(f"{m.frequency_hz:10.2f} {zeta:>7} {lam.real:12.1f} {lam.imag:+12.1f}j")
+    return "\n".join(lines)
+
+
+def report(vehicle: dict | None = None, tyre: dict | None = None, lateral: str = "tyres") -> str:
+    """The text of ``python -m cosim modes``: both suspensions, same vehicle and tyres."""
+    return format_modes(modal_analysis("conventional", vehicle, tyre, lateral=lateral),
+                        modal_analysis("his", vehicle, tyre, lateral=lateral))

@@ -1,0 +1,357 @@
+"""Monolithic reference solver: the co-simulated car as ONE stiff ODE, solved to tight tolerance.
+
+It assembles the physics modules the FMUs wrap (vehicle9dof, four Magic Formula tyres, the
+conventional dampers or the HIS network, the manoeuvre signals) without copying their
+equations: the tyre and strut forces are evaluated from the current state inside the right-hand
+side (no hold, no lag), the road rate is the manoeuvre's exact one, and scipy's Radau integrates
+the vehicle states plus (HIS) the network states scaled to pascal. Inputs with kinks or jumps are
+integrated piecewise between their breakpoints; the closed-loop fishhook decision is a
+``solve_ivp`` event. See docs/reference.md.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from cosim.master import Result
+from fmus.conventional_damper.model import DamperParams
+from fmus.conventional_damper.model import strut_forces as damper_forces
+from fmus.his_hydraulics import model as his
+from fmus.manoeuvre.model import (WHEELS, ClosedLoopDwell, ManoeuvreParams, fishhook_breakpoints,
+                                  handwheel_angle, road)
+from fmus.tyre_mf.model import MagicFormula
+from fmus.tyre_mf.tir import DEFAULT_TIR, read_tir
+from fmus.vehicle9dof.model import (N_STATES, OUTPUT_NAMES, Vehicle9DOF, VehicleInputs,
+                                    VehicleParams, static_preloads)
+
+SUSPENSIONS = ("conventional", "his")
+RTOL = 1e-8
+ATOL_POSITION = 1e-10   # m, rad
+ATOL_RATE = 1e-9        # m/s, rad/s
+ATOL_PRESSURE = 1.0     # Pa, HIS states scaled by state_scale (4e-4 N of strut force)
+# FMU parameters that only steer the FMU's own integrator (accepted and ignored here)
+_INTEGRATOR_PARAMETERS = {"max_substep", "max_internal_step"}
+# state index, name, limit: beyond it the solve counts as diverged (same as the vehicle FMU)
+_LIMITS = ((6, "roll", 1.0), (7, "pitch", 1.0), (1, "bounce", 1.0), (2, "Zu_fl", 1.0),
+           (3, "Zu_fr", 1.0), (4, "Zu_rl", 1.0), (5, "Zu_rr", 1.0), (9, "lateral_velocity", 50.0),
+           (17, "yaw_rate", 20.0))
+
+
+class SolverError(RuntimeError):
+    """The reference solve failed or diverged (the message names the time)."""
+
+
+def _params(cls, values: dict | None, what: str):
+    """Dataclass ``cls`` from FMU-style parameter values; unknown names are an error."""
+    values = {k: v for k, v in (values or {}).items() if k not in _INTEGRATOR_PARAMETERS}
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(f"{what} parameter {unknown[0]!r} is unknown; expected one of "
+                         f"{', '.join(sorted(known))}")
+    return cls(**values)
+
+
+class Car:
+    """The whole car as one ODE ``dX/dt = f(t, X)``: the 18 vehicle states, then (HIS) the
+    network states divided by :func:`his.state_scale` (pascal units)."""
+
+    def __init__(self, suspension: str, manoeuvre: ManoeuvreParams, vehicle: dict | None = None,
+                 tyre: dict | None = None, suspension_parameters: dict | None = None):
+        if suspension not in SUSPENSIONS:
+            raise ValueError(f"suspension = {suspension!r} is not one of "
+                             f"{', '.join(SUSPENSIONS)}")
+        self.suspension = suspension
+        self.manoeuvre = manoeuvre
+        self.dwell = None               # fishhook dwell override (closed loop, once decided)
+        vp = _params(VehicleParams, vehicle, "vehicle")
+        tyre = dict(tyre or {})
+        tir = tyre.pop("tir_file", "") or DEFAULT_TIR
+        tyre.pop("side", None)          # set per wheel, as cosim/system.py does
+        if tyre:
+            raise ValueError(f"tyre parameter {sorted(tyre)[0]!r} is unknown; expected tir_file")
+        props = read_tir(tir)
+        self.tyres = [MagicFormula(props, "left" if w[1] == "l" else "right") for w in WHEELS]
+        if suspension == "his":
+            self.net = his.build_network(_params(his.HydraulicParams, suspension_parameters,
+                                                 "suspension"))
+            y0 = his.static_state(self.net)
+            static_forces = his.strut_forces(self.net, y0, (0.0,) * 4).tolist()
+            self.scale = his.state_scale(self.net)
+            self.n = N_STATES + self.net.n
+        else:
+            self.damper = _params(DamperParams, suspension_parameters, "suspension")
+            static_forces = [0.0] * 4
+            self.n = N_STATES
+        z0, _ = road(manoeuvre, 0.0)
+        self.vehicle = Vehicle9DOF(vp, static_preloads(vp, static_forces, z0))
+        self.x0 = np.zeros(self.n)
+        if suspension == "his":
+            self.x0[N_STATES:] = y0 / self.scale
+        # strut compression = S @ vehicle state (the model's strut_motion is linear)
+        eye = np.eye(N_STATES)
+        self.S = np.array([self.vehicle.strut_motion(e)[0] for e in eye]).T
+        self.atol = np.full(self.n, ATOL_POSITION)
+        self.atol[9:N_STATES] = ATOL_RATE
+        self.atol[N_STATES:] = ATOL_PRESSURE
+
+    # -- signals and forces ---------------------------------------------------------------------
+    def signals(self, t: float) -> tuple[float, list, list]:
+        """Handwheel angle, road heights and their exact rates at time t."""
+        z, zdot = road(self.manoeuvre, t)
+        return handwheel_angle(self.manoeuvre, t, self.dwell), z, zdot
+
+    def _strut_forces(self, x, y):
+        disp, vel = self.vehicle.strut_motion(x)
+        if y is None:
+            return tuple(damper_forces(self.damper, vel)), disp
+        return tuple(his.strut_forces(self.net, y, disp).tolist()), disp
+
+    def _inputs(self, x, swa, z, zdot, strut) -> VehicleInputs:
+        """Vehicle inputs with the tyre forces of the current state (no lag)."""
+        inp = VehicleInputs(swa, tuple(z), tuple(zdot), strut)
+        k = self.vehicle.tyre_kinematics(x, inp)
+        f = [tyre.forces(*args) for tyre, args in zip(self.tyres, zip(k.Fz, k.kappa, k.alpha,
+                                                                          k.gamma, k.Vx))]
+        fx, fy, mz = zip(*f)
+        return VehicleInputs(swa, tuple(z), tuple(zdot), strut, fx, fy, mz)
+
+    def _split(self, X):
+        x = X[:N_STATES].tolist()
+        y = X[N_STATES:] * self.scale if self.suspension == "his" else None
+        return x, y
+
+    def rhs(self, t: float, X: np.ndarray) -> np.ndarray:
+        x, y = self._split(X)
+        strut, disp = self._strut_forces(x, y)
+        dx = self._vehicle_rhs(x, y, self.signals(t), strut)
+        if y is None:
+            return dx
+        return np.concatenate((dx, his.derivatives(self.net, y, disp) / self.scale))
+
+    def _vehicle_rhs(self, x, y, signals, strut=None):
+        """Vehicle derivative; strut forces from the state unless given."""
+        if strut is None:
+            strut, _ = self._strut_forces(x, y)
+        return np.array(self.vehicle.derivatives(x, self._inputs(x, *signals, strut)))
+
+    def jac(self, t: float, X: np.ndarray, central: bool = False) -> np.ndarray:
+        """df/dX: vehicle columns by finite differences (tyres and strut forces included), the
+        network blocks from the analytic HIS Jacobians."""
+        x, y = self._split(X)
+        signals = self.signals(t)
+        J = np.zeros((self.n, self.n))
+        f0 = None if central else self._vehicle_rhs(x, y, signals)
+        for j in range(N_STATES):
+            h = 1e-7 * max(1.0, abs(x[j]))
+            xp = list(x)
+            xp[j] += h
+            fp = self._vehicle_rhs(xp, y, signals)
+            if central:
+                xp[j] -= 2.0 * h
+                J[:N_STATES, j] = (fp - self._vehicle_rhs(xp, y, signals)) / (2.0 * h)
+            else:
+                J[:N_STATES, j] = (fp - f0) / h
+        if y is None:
+            return J
+        net, s = self.net, self.scale
+        disp = (self.S @ X[:N_STATES]).tolist()
+        # vehicle <- strut forces: derivatives are linear in them (unit columns are exact)
+        strut0, _ = self._strut_forces(x, y)
+        base = self._vehicle_rhs(x, y, signals, strut0)
+        dveh_dF = np.empty((N_STATES, 4))
+        for i in range(4):
+            strut = list(strut0)
+            strut[i] += 1.0
+            dveh_dF[:, i] = self._vehicle_rhs(x, y, signals, tuple(strut)) - base
+        _, dp, _ = his.node_pressures(net, y, disp)
+        dF_dw = np.zeros((4, net.n))
+        dF_dw[:, :net.N] = net.Fm * (dp * s[:net.N])[None, :]
+        J[:N_STATES, N_STATES:] = dveh_dF @ dF_dw
+        J[N_STATES:, :N_STATES] = (his.jacobian_strut(net, y, disp) @ self.S) / s[:, None]
+        J[N_STATES:, N_STATES:] = his.jacobian(net, y, disp) * (s[None, :] / s[:, None])
+        return J
+
+    # -- checks and outputs ---------------------------------------------------------------------
+    def margins(self, X: np.ndarray) -> list[float]:
+        """Relative distance of each divergence check from its limit (negative: past it):
+        the vehicle FMU's state limits, and for the HIS the strut strokes, the gas volumes and
+        the highest pressure."""
+        out = [1.0 - abs(X[i]) / limit for i, _, limit in _LIMITS]
+        if self.suspension == "his":
+            net, y = self.net, X[N_STATES:] * self.scale
+            disp = self.S @ X[:N_STATES]
+            out += (1.0 - np.abs(disp) / (net.params.stroke / 2.0)).tolist()
+            out += ((net.Vp - y[net.NL:net.N]) / net.Vg0).tolist()
+            p, _, _ = his.node_pressures(net, y, disp.tolist())
+            out.append(1.0 - p.max() / net.params.max_pressure)
+        return out
+
+    def describe(self, X: np.ndarray) -> str:
+        """The check of :meth:`margins` closest to (or past) its limit, as text."""
+        margins = self.margins(X)
+        k = int(np.argmin(margins))
+        if k < len(_LIMITS):
+            i, name, limit = _LIMITS[k]
+            return f"{name} = {X[i]:.6g} (limit +-{limit:g})"
+        k -= len(_LIMITS)
+        net = self.net
+        if k < 4:
+            c = (self.S @ X[:N_STATES])[k]
+            return (f"strut {WHEELS[k]} compression {c:.6g} m reached its end stop "
+                    f"(+-{net.params.stroke / 2.0:g} m)")
+        if k < 6:
+            return f"accumulator {k - 3} has no gas volume left"
+        return f"a pressure exceeds max_pressure = {net.params.max_pressure:g} Pa"
+
+    def columns(self) -> list[str]:
+        cols = ["manoeuvre.steering_wheel_angle"]
+        cols += [f"manoeuvre.{q}_{w}" for w in WHEELS for q in ("road_z", "road_zdot")]
+        cols += [f"suspension.strut_force_{w}" for w in WHEELS]
+        if self.suspension == "his":
+            cols += [f"suspension.p_{side}_{w}" for w in WHEELS for side in ("top", "bottom")]
+            cols += [f"suspension.{q}_{k}" for k in (1, 2)
+                     for q in ("p_accumulator", "gas_volume", "Q_accumulator")]
+            cols.append("suspension.cavitation")
+        cols += [f"tyre_{w}.{q}" for w in WHEELS for q in ("Fx", "Fy", "Mz")]
+        return cols + [f"vehicle.{n}" for n in OUTPUT_NAMES]
+
+    def output_row(self, t: float, X: np.ndarray, cavitated: bool) -> tuple[list, bool]:
+        """Every output of :meth:`columns` at (t, X); ``cavitated`` latches the HIS flag."""
+        x, y = self._split(X)
+        swa, z, zdot = self.signals(t)
+        strut, disp = self._strut_forces(x, y)
+        inp = self._inputs(x, swa, z, zdot, strut)
+        row = [swa] + [v for pair in zip(z, zdot) for v in pair] + list(strut)
+        if y is not None:
+            out = his.outputs(self.net, y, disp)
+            row += [out[f"p_{side}_{w}"] for w in WHEELS for side in ("top", "bottom")]
+            row += [out[f"{q}_{k}"] for k in (1, 2)
+                    for q in ("p_accumulator", "gas_volume", "Q_accumulator")]
+            plin = his.node_pressures(self.net, y, disp)[2]
+            cavitated = cavitated or bool(plin.min() <= self.net.params.vapour_pressure)
+            row.append(1.0 if cavitated else 0.0)
+        row += [v for f in zip(inp.Fx, inp.Fy, inp.Mz) for v in f]
+        return row + list(self.vehicle.output_values(x, inp)), cavitated
+
+
+def breakpoints(m: ManoeuvreParams, dwell: float | None = None) -> list[float]:
+    """Times at which the manoeuvre's signals have a kink or a jump."""
+    if m.scenario in ("fishhook", "fishhook_closed_loop"):
+        return [t for t, _ in fishhook_breakpoints(m, dwell)]
+    if m.scenario == "step_steer":
+        return [m.start_time, m.start_time + abs(m.handwheel_amplitude) / m.steering_rate]
+    if m.scenario == "sine_with_dwell":
+        period = 1.0 / m.frequency
+        return [m.start_time + s for s in (0.0, 0.75 * period, 0.75 * period + m.dwell,
+                                           period + m.dwell)]
+    if m.scenario == "bump":
+        delays = (0.0, m.bump_length, m.wheelbase, m.wheelbase + m.bump_length)
+        return [m.start_time + d / m.forward_speed for d in delays]
+    return []
+
+
+def reference_run(scenario, suspension: str, vehicle: dict | None = None,
+                  tyre: dict | None = None, suspension_parameters: dict | None = None,
+                  sample_step: float = 1e-3) -> Result:
+    """Solve ``scenario`` on the car with ``suspension`` ('his' or 'conventional') and sample
+    every output at 0, h, 2h, ... (as the co-simulation at step h), with its column names.
+
+    ``vehicle``, ``tyre`` (``tir_file``) and ``suspension_parameters`` are FMU parameter values,
+    as for :func:`cosim.run.run_scenario`; the scenario's vehicle settings take precedence."""
+    if not (sample_step > 0.0 and math.isfinite(sample_step)):
+        raise ValueError(f"sample_step = {sample_step!r} s must be a positive number")
+    stop = scenario.stop_time
+    if not (stop > 0.0 and math.isfinite(stop)):
+        raise ValueError(f"stop_time = {stop!r} s must be a positive number")
+    car = Car(suspension, scenario.manoeuvre,
+              {**(vehicle or {}), **scenario.vehicle_parameters()}, tyre, suspension_parameters)
+    n_steps = max(1, math.ceil(stop / sample_step - 1e-9))
+    times = np.arange(n_steps + 1) * sample_step
+    states = np.empty((n_steps + 1, car.n))
+    for t0, t1, sol in _solve(car, times[-1]):
+        mask = (times >= t0) & (times <= t1)
+        states[mask] = sol(times[mask]).T
+    rows, cavitated = [], False
+    for t, X in zip(times.tolist(), states):
+        row, cavitated = car.output_row(t, X, cavitated)
+        rows.append(row)
+    return Result(times, car.columns(), np.array(rows))
+
+
+def _segment(car: Car, t0: float, t1: float, X0: np.ndarray, events=()):
+    """One solve_ivp call over [t0, t1] with the divergence check as a terminal event."""
+    def diverged(t, X):
+        return min(car.margins(X))
+    diverged.terminal = True
+    sol = solve_ivp(car.rhs, (t0, t1), X0, method="Radau", rtol=RTOL, atol=car.atol,
+                    jac=car.jac, dense_output=True, events=(diverged, *events))
+    if sol.status == 1 and sol.t_events[0].size:
+        raise SolverError(f"the reference solve diverged at t = {sol.t_events[0][0]:.4f} s: "
+                          f"{car.describe(sol.y_events[0][0])}")
+    if sol.status < 0:
+        raise SolverError(f"the reference solve failed at t = {sol.t[-1]:.4f} s: {sol.message}")
+    return sol
+
+
+def _solve(car: Car, stop: float):
+    """Yield (t0, t1, dense solution) pieces from 0 to ``stop``, split at the breakpoints; in
+    the closed-loop fishhook the dwell ends at a roll-rate event (at the latest after
+    ``dwell``), then the remaining breakpoints follow from the decided dwell."""
+    m = car.manoeuvre
+    decide_at = None
+    if m.scenario == "fishhook_closed_loop":
+        decide_at = ClosedLoopDwell(m).peak_time
+        car.dwell = m.dwell            # the handwheel holds its first peak until the decision
+        sign = math.copysign(1.0, m.handwheel_amplitude)
+
+        def slow(t, X):
+            return sign * X[15] - m.roll_rate_threshold
+        slow.terminal, slow.direction = True, -1.0
+    cuts = breakpoints(m, 0.0 if decide_at is not None else None)
+    t0, X = 0.0, car.x0
+    while t0 < stop:
+        if decide_at is not None and t0 >= decide_at:
+            t_end = t0
+            if slow(t0, X) >= 0.0:
+                sol = _segment(car, t0, min(stop, decide_at + m.dwell), X, (slow,))
+                t_end, X = sol.t[-1], sol.y[:, -1]
+                yield t0, t_end, sol.sol
+            car.dwell = min(t_end - decide_at, m.dwell)
+            decide_at = None
+            cuts = breakpoints(m, car.dwell)
+        else:
+            t1 = min([t for t in cuts if t > t0 + 1e-12] + [stop])
+            if decide_at is not None:
+                t1 = min(t1, decide_at)
+            sol = _segment(car, t0, t1, X)
+            t_end, X = sol.t[-1], sol.y[:, -1]
+            yield t0, t_end, sol.sol
+        t0 = t_end
+
+
+def compare(cosim: Result, ref: Result, columns, metrics=()) -> dict:
+    """Deviation of a co-simulation from the reference on the same sample times.
+
+    Returns ``{"columns": {name: {"max_abs", "max_rel"}}, "metrics": {name: {"cosim", "ref",
+    "abs", "rel"}}}``: per column the largest |cosim - ref| and that over the reference's peak
+    |value|; per metric (objects with ``name``, ``column``, ``evaluate``) the difference of the
+    two values and that over |ref value|."""
+    n = min(len(cosim.time), len(ref.time))
+    if n == 0 or not np.allclose(cosim.time[:n], ref.time[:n], rtol=0.0, atol=1e-9):
+        raise ValueError("cosim and reference results are not sampled at the same times")
+    out = {"columns": {}, "metrics": {}}
+    for col in columns:
+        a, b = cosim[col][:n], ref[col][:n]
+        dev = float(np.abs(a - b).max())
+        peak = float(np.abs(b).max())
+        out["columns"][col] = {"max_abs": dev, "max_rel": dev / peak if peak > 0 else math.inf}
+    for metric in metrics:
+        a = metric.evaluate(cosim[metric.column][:n])
+        b = metric.evaluate(ref[metric.column][:n])
+        out["metrics"][metric.name] = {"cosim": a, "ref": b, "abs": abs(a - b),
+                                       "rel": abs(a - b) / abs(b) if b else math.inf}
+    return out

@@ -1,0 +1,148 @@
+"""The monolithic reference solver: its own physics, and the co-simulation measured against it."""
+import math
+
+import numpy as np
+import pytest
+
+from cosim.master import Result
+from cosim.reference import SolverError, compare, reference_run
+from cosim.run import run_scenario
+from cosim.scenarios import (FISHHOOK_METRICS, Scenario, bump, fishhook, fishhook_closed_loop,
+                             step_steer)
+from fmus.manoeuvre.model import ManoeuvreParams
+from fmus.vehicle9dof.model import VehicleParams, steady_roll_gradient
+
+WHEELS = ("fl", "fr", "rl", "rr")
+MOTION = ("roll", "roll_rate", "roll_accel", "pitch", "pitch_rate", "pitch_accel", "bounce",
+          "bounce_accel", "yaw_rate", "lateral_accel", "lateral_velocity",
+          *(f"strut_displacement_{w}" for w in WHEELS), *(f"strut_velocity_{w}" for w in WHEELS))
+SCENARIOS = {"fishhook": lambda: fishhook(stop_time=3.5), "bump": lambda: bump(stop_time=3.0)}
+
+
+def straight(duration):
+    return Scenario("straight", ManoeuvreParams(scenario="straight"), duration, FISHHOOK_METRICS)
+
+
+@pytest.fixture(scope="module")
+def pair(fmu_dir):
+    """(scenario, co-simulation, reference) per (scenario name, suspension), computed once."""
+    cache = {}
+
+    def get(name, suspension):
+        if (name, suspension) not in cache:
+            scenario = SCENARIOS[name]()
+            cosim, _ = run_scenario(scenario, suspension, build_dir=fmu_dir)
+            cache[name, suspension] = (scenario, cosim, reference_run(scenario, suspension))
+        return cache[name, suspension]
+    return get
+
+
+CASES = [(n, s) for n in SCENARIOS for s in ("conventional", "his")]
+
+
+@pytest.mark.parametrize("name, suspension", CASES)
+def test_summary_metrics_within_1_percent_of_reference(pair, name, suspension):
+    scenario, cosim, ref = pair(name, suspension)
+    metrics = {m.name: m for m in scenario.metrics}
+    checked = ["peak_roll_angle"] + (["peak_lateral_accel", "min_rcf"] if name == "fishhook"
+                                     else [])
+    result = compare(cosim, ref, [], [metrics[k] for k in checked])["metrics"]
+    assert result["peak_roll_angle"]["ref"] > math.radians(1.0)     # something happened
+    for key in checked:
+        assert result[key]["rel"] < 0.01, (key, result[key])
+
+
+@pytest.mark.parametrize("name, suspension", CASES)
+def test_roll_history_within_1_percent_of_peak(pair, name, suspension):
+    _, cosim, ref = pair(name, suspension)
+    assert len(cosim.time) == len(ref.time)
+    np.testing.assert_allclose(ref.time, cosim.time, atol=1e-12)
+    deviation = compare(cosim, ref, ["vehicle.roll"])["columns"]["vehicle.roll"]
+    assert deviation["max_rel"] < 0.01, deviation
+
+
+def test_reference_columns_are_the_cosimulation_columns(pair):
+    for suspension in ("conventional", "his"):
+        _, cosim, ref = pair("fishhook", suspension)
+        assert ref.columns == cosim.columns
+
+
+@pytest.mark.parametrize("suspension", ["conventional", "his"])
+def test_reference_holds_static_equilibrium_for_10_s(suspension):
+    ref = reference_run(straight(10.0), suspension, sample_step=0.01)
+    assert ref.time[-1] == pytest.approx(10.0)
+    for name in MOTION:
+        assert np.abs(ref[f"vehicle.{name}"]).max() < 1e-9, name
+    p = VehicleParams()
+    total = sum(ref[f"vehicle.Fz_{w}"] for w in WHEELS)
+    np.testing.assert_allclose(total, p.total_mass * p.gravity, rtol=1e-12)
+    if suspension == "his":
+        np.testing.assert_allclose(ref["suspension.p_top_fl"], 1.5e6, rtol=1e-9)
+        np.testing.assert_allclose(ref["suspension.strut_force_rr"],
+                                   1.5e6 * math.pi / 4 * 0.0095 ** 2, rtol=1e-6)
+
+
+def test_reference_steady_roll_gradient_matches_analytic():
+    scenario = step_steer(handwheel_amplitude=math.radians(10.0), stop_time=6.0)
+    ref = reference_run(scenario, "conventional", sample_step=0.01)
+    assert np.abs(ref["vehicle.roll_rate"][-50:]).max() < 1e-6     # steady
+    ay = ref["vehicle.lateral_accel"][-1]
+    assert 0.3 < ay < 2.0
+    gradient = ref["vehicle.roll"][-1] / ay
+    assert gradient == pytest.approx(steady_roll_gradient(VehicleParams()), rel=0.02)
+
+
+def test_closed_loop_fishhook_countersteers_when_roll_rate_falls_below_threshold():
+    scenario = fishhook_closed_loop(stop_time=2.0)
+    m = scenario.manoeuvre
+    ref = reference_run(scenario, "his")
+    t, swa, rate = ref.time, ref["manoeuvre.steering_wheel_angle"], ref["vehicle.roll_rate"]
+    peak = m.start_time + m.handwheel_amplitude / m.steering_rate
+    ramp = (t > peak + 0.005) & (swa < m.handwheel_amplitude - 1e-9) & (swa > 0.0)
+    # during the counter-steer ramp swa = A - rate*(t - t_decision): recover t_decision
+    decision = t[ramp] - (m.handwheel_amplitude - swa[ramp]) / m.steering_rate
+    np.testing.assert_allclose(decision, decision[0], atol=1e-9)
+    assert peak + 0.01 < decision[0] < peak + m.dwell - 0.01     # decided by the roll rate
+    assert np.interp(decision[0], t, rate) == pytest.approx(m.roll_rate_threshold, rel=2e-3)
+    assert rate[(t >= peak) & (t < decision[0] - 1e-3)].min() > m.roll_rate_threshold
+
+
+def test_compare_reports_deviations_and_metric_differences():
+    t = np.arange(5) * 1e-3
+    ref = Result(t, ["vehicle.roll"], np.array([[0.0], [1.0], [2.0], [-4.0], [1.0]]))
+    other = Result(t, ["vehicle.roll"], np.array([[0.0], [1.5], [2.0], [-3.0], [1.0]]))
+    out = compare(other, ref, ["vehicle.roll"], FISHHOOK_METRICS[:1])
+    assert out["columns"]["vehicle.roll"] == {"max_abs": 1.0, "max_rel": 0.25}
+    assert out["metrics"]["peak_roll_angle"]["abs"] == pytest.approx(1.0)
+    assert out["metrics"]["peak_roll_angle"]["rel"] == pytest.approx(0.25)
+    with pytest.raises(ValueError, match="same times"):
+        compare(Result(t + 0.5, ref.columns, ref.data), ref, ["vehicle.roll"])
+
+
+def test_bad_input_is_one_clear_error():
+    with pytest.raises(ValueError, match="suspension = 'air' is not one of"):
+        reference_run(straight(0.1), "air")
+    with pytest.raises(ValueError, match="sample_step = 0"):
+        reference_run(straight(0.1), "conventional", sample_step=0)
+    with pytest.raises(ValueError, match="vehicle parameter 'mass' is unknown"):
+        reference_run(straight(0.1), "conventional", vehicle={"mass": 1.0})
+    with pytest.raises(ValueError, match="sprung_mass = -1.0 kg is outside the allowed range"):
+        reference_run(straight(0.1), "conventional", vehicle={"sprung_mass": -1.0})
+    with pytest.raises(ValueError, match="R_VC = 0.0"):
+        reference_run(straight(0.1), "his", suspension_parameters={"R_VC": 0.0})
+    with pytest.raises(ValueError, match="no_such.tir: tyre property file not found"):
+        reference_run(straight(0.1), "his", tyre={"tir_file": "no_such.tir"})
+
+
+def test_diverging_solve_names_the_time():
+    # springs and bars too soft for the CG height: roll is unstable and capsizes in a turn
+    soft = {"spring_stiffness": 100.0, "arb_front": 0.0, "arb_rear": 0.0}
+    with pytest.raises(SolverError, match=r"diverged at t = \d+\.\d+ s: roll = "):
+        reference_run(step_steer(handwheel_amplitude=math.radians(20.0), stop_time=8.0),
+                      "conventional", vehicle=soft)
+
+
+def test_strut_at_its_end_stop_stops_the_his_solve_with_the_time():
+    with pytest.raises(SolverError, match=r"diverged at t = 1\.0\d+ s: strut fl compression "
+                                          r"0.075 m reached its end stop"):
+        reference_run(bump(bump_height=0.3, stop_time=1.5), "his")
