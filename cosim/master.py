@@ -16,6 +16,7 @@ slip angle -> tyre force is resolved in one pass), recorded, and then the instan
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import math
 import os
 import shutil
@@ -332,20 +333,19 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
 
 
 def unpack(fmu: Path) -> str:
-    """Extract ``fmu`` once beside itself and keep it: the Python modules an FMU imports stay
-    cached in this process, so their files must outlive the run (and serve the next one)."""
+    """Extract ``fmu`` once beside itself, into a folder named after its content, and keep it:
+    the Python modules an FMU imports stay cached in this process, so their files must outlive
+    the run. Content-addressed folders are never replaced, so concurrent runs cannot race."""
     fmu = fmu.resolve()          # fmpy needs an absolute resource URI
-    stat = fmu.stat()
-    stamp = f"{stat.st_size} {stat.st_mtime_ns}"
-    folder = fmu.parent / f".{fmu.stem}.unpacked"
-    stamp_file = folder / ".stamp"
-    if not (stamp_file.is_file() and stamp_file.read_text() == stamp):
+    digest = hashlib.sha256(fmu.read_bytes()).hexdigest()[:16]
+    folder = fmu.parent / f".{fmu.stem}.{digest}.unpacked"
+    if not folder.is_dir():
         tmp = Path(tempfile.mkdtemp(prefix=f".{fmu.stem}.", dir=fmu.parent))
         extract(str(fmu), unzipdir=str(tmp))
-        (tmp / ".stamp").write_text(stamp)
-        if folder.exists():
-            shutil.rmtree(folder)
-        os.replace(tmp, folder)
+        try:
+            os.rename(tmp, folder)
+        except OSError:          # another process was faster: use its copy
+            shutil.rmtree(tmp, ignore_errors=True)
     return str(folder)
 
 
