@@ -166,6 +166,7 @@ class Bus:
                 raise SimulationError(f"connection from {key}: no such output")
             incoming.setdefault(conn.target, []).append(conn)
         self._writes: dict[str, tuple] = {}
+        self._extrapolated: list[str] = []           # targets with an extrapolated input
         for target, conns in incoming.items():
             buffer = np.zeros(len(conns))
             gather = np.array([index[f"{c.source}.{c.output}"] for c in conns])
@@ -173,6 +174,8 @@ class Bus:
             self._writes[target] = (instances[target],
                                     instances[target].vr([c.input for c in conns]),
                                     gather, buffer, _pointer(buffer), hold)
+            if not hold.all():
+                self._extrapolated.append(target)
         self.history = np.zeros((3, len(self.row)))   # consistent rows at t, t - h, t - 2h
         self.order = [n for n in system.exchange_order()]
         position = {n: k for k, n in enumerate(self.order)}
@@ -209,9 +212,8 @@ class Bus:
         """Set every input to the polynomial extrapolation of its history to the step's
         midpoint (inputs marked hold keep their value at the step start)."""
         mid = coefficients @ self.history
-        for inst, vrs, gather, buffer, ptr, hold in self._writes.values():
-            if hold.all():
-                continue                     # already set at the step start
+        for target in self._extrapolated:
+            inst, vrs, gather, buffer, ptr, hold = self._writes[target]
             np.take(mid, gather, out=buffer)
             buffer[hold] = self.row[gather[hold]]
             inst.set(vrs, ptr)

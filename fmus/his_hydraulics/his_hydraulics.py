@@ -91,6 +91,7 @@ class his_hydraulics(PhysicsSlave):
                   "1 once any chamber (or pipe node) has reached the vapour pressure in this run")
         self._names = names
         self._key = None
+        self._published_x = None      # displacements the outputs were last computed for
         self.setup()
 
     # -- model construction ---------------------------------------------------------------------
@@ -131,6 +132,7 @@ class his_hydraulics(PhysicsSlave):
             self.stepper.reset(self._displacements())
         except ValueError as exc:
             raise ModelError(str(exc)) from None
+        self._published_x = None
         self.on_inputs()
 
     def get_real(self, vrs):
@@ -163,10 +165,15 @@ class his_hydraulics(PhysicsSlave):
         self.cavitation = 1.0 if self.stepper.cavitated.any() else 0.0
 
     def on_inputs(self):
+        """The outputs depend on the displacements only (not on the velocities)."""
+        x = self._displacements()
+        if x == self._published_x:
+            return
         try:
-            self._publish(self.stepper.pressures(self._displacements()))
+            self._publish(self.stepper.pressures(x))
         except ValueError as exc:
             raise ModelError(str(exc)) from None
+        self._published_x = x
 
     def step(self, t, dt):
         v = (self.strut_velocity_fl, self.strut_velocity_fr, self.strut_velocity_rl,
@@ -181,3 +188,4 @@ class his_hydraulics(PhysicsSlave):
             self.warn(f"cavitation starts in {where} at t={when:.6g} s (pressure down to the "
                       f"vapour pressure {pv:g} Pa)")
         self._publish(self.stepper.pressures())
+        self._published_x = None      # published at the step's end state, not at the inputs
