@@ -5,20 +5,46 @@ resources hold the adapter at top level (pythonfmu imports it by file name) and 
 under ``resources/fmus/<name>/`` together with ``fmus/fmi_base.py``, so the adapter's imports are
 the same inside the FMU as in the project. ``fmus`` is a namespace package: several FMUs loaded
 into one Python process then share it without shadowing each other.
+
+After pythonfmu, the FMU gets:
+
+- ``documentation/index.html``: variables, units, defaults and default experiment from the model
+  description, plus the hand-written ``fmus/<name>/documentation/about.html``;
+- on Linux, a small C front as ``binaries/linux64/<name>.so`` (compiled here with ``$CC`` or
+  ``cc``), pythonfmu's binary beside it as ``pythonfmu-export.so``, and
+  ``resources/python_host.txt`` naming this Python. The front loads that Python when the host
+  process has none (a C or C++ tool: pythonfmu alone fails there with ``undefined symbol:
+  _Py_NoneStruct``), checks the FMI 2.0 calling sequence and turns every error into
+  ``fmi2Error``. Without a C compiler the FMU keeps pythonfmu's binary (Python hosts only).
+  See docs/interop.md.
 """
 from __future__ import annotations
 
 import hashlib
+import html
 import os
 import shutil
+import subprocess
+import sys
+import sysconfig
 import tempfile
+import time
+import warnings
+import zipfile
 from importlib.metadata import version
 from pathlib import Path
+from xml.etree import ElementTree
 
 FMU_NAMES = ("vehicle9dof", "tyre_mf", "conventional_damper", "his_hydraulics", "manoeuvre")
 FMUS_DIR = Path(__file__).resolve().parent.parent / "fmus"
 DEFAULT_BUILD_DIR = Path("build") / "fmus"
+FRONT_SOURCE = Path(__file__).with_name("fmi2_front.c").read_text()  # the C layer
+# -z nodelete: a host's dlclose must not unmap the front while pythonfmu's binary (kept loaded,
+# RTLD_NODELETE) and the interpreter still hold pointers into it
+FRONT_FLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wl,-z,nodelete")
 _SOURCE_SUFFIXES = (".py", ".tir", ".html", ".css", ".md", ".toml", ".json")
+ENV_PYTHON = "HIS_FMU_PYTHON"        # run the FMU's Python as this executable (C hosts)
+ENV_LIBPYTHON = "HIS_FMU_LIBPYTHON"  # load this libpython (C hosts)
 
 
 def _sources(name: str) -> list[Path]:
@@ -30,8 +56,11 @@ def _sources(name: str) -> list[Path]:
 
 
 def source_hash(name: str) -> str:
-    """Hash of everything that goes into the FMU, including the pythonfmu version."""
+    """Hash of everything that goes into the FMU, including the pythonfmu version and the C
+    front (not the paths of this Python, which only C hosts use)."""
     digest = hashlib.sha256(f"pythonfmu {version('pythonfmu')}\n".encode())
+    digest.update(FRONT_SOURCE.encode())
+    digest.update(" ".join(FRONT_FLAGS).encode())
     for path in _sources(name):
         digest.update(str(path.relative_to(FMUS_DIR)).encode())
         digest.update(path.read_bytes())
@@ -39,13 +68,14 @@ def source_hash(name: str) -> str:
 
 
 def _stage(name: str, stage: Path) -> Path:
-    """Copy the physics package (not the adapter) into ``stage/fmus`` and return that folder."""
+    """Copy the physics package (not the adapter, not the documentation) into ``stage/fmus``
+    and return that folder."""
     pkg = stage / "fmus"
     (pkg / name).mkdir(parents=True)
     shutil.copy2(FMUS_DIR / "fmi_base.py", pkg / "fmi_base.py")
     for path in _sources(name)[1:]:
         rel = path.relative_to(FMUS_DIR / name)
-        if rel == Path(f"{name}.py"):
+        if rel == Path(f"{name}.py") or rel.parts[0] == "documentation":
             continue
         (pkg / name / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(path, pkg / name / rel)
@@ -68,10 +98,9 @@ def build_fmu(name: str, build_dir: Path = DEFAULT_BUILD_DIR, force: bool = Fals
     with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as tmp:
         tmp = Path(tmp)
         pkg = _stage(name, tmp / "stage")
-        docs = FMUS_DIR / name / "documentation"
         out = FmuBuilder.build_FMU(FMUS_DIR / name / f"{name}.py", dest=tmp / f"{name}.fmu",
-                                   project_files=[pkg],
-                                   documentation_folder=docs if docs.is_dir() else None)
+                                   project_files=[pkg])
+        _complete(Path(out), name, tmp)
         partial = build_dir / f".{name}.fmu.part"
         shutil.copyfile(out, partial)
         os.replace(partial, target)
@@ -83,3 +112,150 @@ def build_all(build_dir: Path = DEFAULT_BUILD_DIR, force: bool = False,
               names: tuple[str, ...] = FMU_NAMES) -> dict[str, Path]:
     """Build every FMU that exists in the source tree; return name -> path."""
     return {n: build_fmu(n, build_dir, force) for n in names if (FMUS_DIR / n / f"{n}.py").exists()}
+
+
+# -- what pythonfmu leaves out ---------------------------------------------------------------
+
+def _complete(fmu: Path, name: str, work: Path) -> None:
+    """Add the documentation and, where a C compiler exists, the C front to ``fmu``."""
+    with zipfile.ZipFile(fmu) as z:
+        entries = {info.filename: (info, z.read(info)) for info in z.infolist()}
+    md = ElementTree.fromstring(entries["modelDescription.xml"][1])
+    host = python_host()
+    front = work / "front.so"
+    with_front = _compile_front(front)
+    about = FMUS_DIR / name / "documentation" / "about.html"
+    _add(entries, "documentation/index.html",
+         documentation(md, about.read_text() if about.is_file() else "", host, with_front))
+    if with_front:
+        binary = f"binaries/linux64/{md.find('CoSimulation').get('modelIdentifier')}.so"
+        _add(entries, "binaries/linux64/pythonfmu-export.so", entries.pop(binary)[1])
+        _add(entries, binary, front.read_bytes())
+        lines = [f"guid={md.get('guid')}", f"executable={host['executable']}",
+                 f"libpython={host['libpython']}"]
+        _add(entries, "resources/python_host.txt",
+             "# The Python this FMU was built with; a host process without Python of its own\n"
+             f"# starts it (override with {ENV_PYTHON} and {ENV_LIBPYTHON}).\n"
+             + "\n".join(lines) + "\n")
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        for info, data in entries.values():
+            z.writestr(info, data)
+
+
+def _add(entries: dict, name: str, data: str | bytes) -> None:
+    info = zipfile.ZipInfo(name, time.localtime()[:6])
+    info.compress_type = zipfile.ZIP_DEFLATED
+    info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
+    entries[name] = (info, data.encode() if isinstance(data, str) else data)
+
+
+def python_host() -> dict[str, str]:
+    """This interpreter: what an FMU built here needs on the target machine."""
+    import numpy
+    import scipy
+
+    name = sysconfig.get_config_var("INSTSONAME") or ""
+    dirs = [sysconfig.get_config_var(v) for v in ("LIBDIR", "LIBPL")]
+    if sysconfig.get_config_var("MULTIARCH"):
+        dirs.append(f"/usr/lib/{sysconfig.get_config_var('MULTIARCH')}")
+    libs = [Path(d) / name for d in dirs if d and name]
+    return {"executable": sys.executable,
+            "libpython": next((str(p) for p in libs if p.is_file()), ""),
+            "python": sys.version.split()[0], "numpy": numpy.__version__,
+            "scipy": scipy.__version__}
+
+
+def _compile_front(dest: Path) -> bool:
+    """Compile the C front into ``dest``; False, with a warning, where that is impossible."""
+    cc = shutil.which(os.environ.get("CC") or "cc")
+    if not sys.platform.startswith("linux") or cc is None:
+        reason = "no C compiler (cc or $CC)" if cc is None else "not on Linux"
+        warnings.warn(f"{reason}: the FMU keeps pythonfmu's own binary, which loads in Python "
+                      "hosts only", RuntimeWarning, stacklevel=4)
+        return False
+    source = dest.with_suffix(".c")
+    source.write_text(FRONT_SOURCE)
+    done = subprocess.run([cc, *FRONT_FLAGS, "-o", str(dest), str(source), "-ldl", "-lpthread"],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"compiling the FMU's C front with {cc} failed:\n{done.stderr}")
+    return True
+
+
+def documentation(md: ElementTree.Element, about: str, host: dict[str, str],
+                  with_front: bool) -> str:
+    """``documentation/index.html``: the hand-written ``about`` (an HTML fragment), the
+    variables, units, defaults and default experiment of the model description ``md``, and
+    what the FMU needs (``host``: :func:`python_host`; ``with_front``: the C front is in)."""
+    e = html.escape
+    groups: dict[str, list[str]] = {"parameter": [], "input": [], "output": []}
+    for sv in md.find("ModelVariables"):
+        kind = sv.get("causality", "local")
+        if kind not in groups:
+            continue
+        value = sv[0]
+        cells = [f"<code>{e(sv.get('name'))}</code>", value.tag, e(value.get("unit", ""))]
+        if kind != "output":
+            cells.append(e(value.get("start", "")))
+        cells.append(e(sv.get("description", "")))
+        groups[kind].append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    heads = {"parameter": ("Parameters", "default"), "input": ("Inputs", "start"),
+             "output": ("Outputs", None)}
+    tables = []
+    for kind, rows in groups.items():
+        title, start = heads[kind]
+        cols = ["name", "type", "unit"] + ([start] if start else []) + ["description"]
+        tables.append(f"<h2>{title}</h2>\n<table>\n<tr>"
+                      + "".join(f"<th>{c}</th>" for c in cols) + "</tr>\n"
+                      + ("\n".join(rows) or "<tr><td>none</td></tr>") + "\n</table>")
+    de = md.find("DefaultExperiment")
+    experiment = ("none" if de is None else ", ".join(
+        f"{k} = {de.get(k)} s" for k in ("startTime", "stopTime", "stepSize") if de.get(k)))
+    cs = md.find("CoSimulation")
+    hosts = (_HOSTS.format(executable=e(host["executable"]),
+                           libpython=e(host["libpython"] or "not found"))
+             if with_front else _PYTHON_ONLY)
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>{e(md.get('modelName'))}</title>
+<style>
+body {{ font-family: sans-serif; max-width: 62em; margin: 2em auto; line-height: 1.4; }}
+table {{ border-collapse: collapse; }}
+th, td {{ border: 1px solid #bbb; padding: 2px 6px; text-align: left; vertical-align: top; }}
+</style>
+</head>
+<body>
+<h1>{e(md.get('modelName'))}</h1>
+<p>{e(md.get('description', ''))}</p>
+{about.strip()}
+<h2>Default experiment</h2>
+<p>{experiment}</p>
+{chr(10).join(tables)}
+<h2>Running it</h2>
+<p>FMI {e(md.get('fmiVersion'))} Co-Simulation, model identifier
+<code>{e(cs.get('modelIdentifier'))}</code>, generated by {e(md.get('generationTool', ''))}.
+All values are SI; axes follow ISO 8855 (x forward, y left, z up).</p>
+<p>The model is Python, run in the host process: the target machine needs CPython
+{e(host['python'].rsplit('.', 1)[0])} with numpy and scipy (built with Python {e(host['python'])},
+numpy {e(host['numpy'])}, scipy {e(host['scipy'])}; pythonfmu ships inside the FMU). A Python
+host (fmpy, libcosimpy) uses its own interpreter.</p>
+{hosts}
+</body>
+</html>
+"""
+
+
+_HOSTS = f"""<p>A C or C++ host needs nothing in its environment on the machine the FMU was
+built on: the Linux binary then starts <code>{{executable}}</code> (library
+<code>{{libpython}}</code>), as recorded in <code>resources/python_host.txt</code>; elsewhere
+set <code>{ENV_PYTHON}</code> to a Python executable with numpy and scipy and
+<code>{ENV_LIBPYTHON}</code> to its <code>libpython3.x.so</code>.</p>
+<p>Errors (bad parameters, diverging states, calls out of the FMI order, unknown value
+references) are logged with one clear line and return <code>fmi2Error</code>; the instance then
+accepts only get, <code>fmi2Reset</code> and <code>fmi2FreeInstance</code>.</p>"""
+_PYTHON_ONLY = """<p>This build has pythonfmu's own binary only (no C compiler was found): it loads
+in Python hosts only, and reports some errors only through the log.</p>"""
+
+

@@ -113,6 +113,18 @@ def _parser() -> argparse.ArgumentParser:
                             "axis, as the hand formulas assume)")
     modes.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
                        help="where the FMUs are built and cached")
+    ssp = sub.add_parser("export-ssp", help="write the car running a scenario as an SSP 1.0 "
+                         "package (FMUs, connections, parameters; runs in libcosim)",
+                         formatter_class=_HelpFormatter)
+    ssp.add_argument("--suspension", choices=sorted(SUSPENSIONS), required=True,
+                     help="suspension fitted to the car")
+    ssp.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
+    ssp.add_argument("--scenario", choices=sorted(SCENARIO_TYPES), default="fishhook",
+                     help="scenario, with its default settings")
+    ssp.add_argument("--step", type=_positive, default=DEFAULT_STEP,
+                     help="communication step [s] (osp:FixedStepAlgorithm baseStepSize)")
+    ssp.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
+                     help="where the FMUs are built and cached")
     build = sub.add_parser("build", help="build the FMUs into build/fmus (only stale ones)",
                            formatter_class=_HelpFormatter)
     build.add_argument("--force", action="store_true", help="rebuild even if up to date")
@@ -233,6 +245,12 @@ def main(argv: list[str] | None = None) -> int:
                 else configuration.Config()
             tyre = dict(cfg.fmus.get("tyre", {}))
             print(report(cfg.fmus.get("vehicle"), tyre or None, lateral=args.lateral))
+            return 0
+        if args.command == "export-ssp":
+            from cosim.ssp import export_ssp
+
+            print(export_ssp(args.suspension, args.out, build_dir=args.build_dir,
+                             scenario=SCENARIO_TYPES[args.scenario].build(), step=args.step))
             return 0
         if args.command == "config":
             sys.stdout.write(configuration.default_text(build_all(args.build_dir)))

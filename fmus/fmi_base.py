@@ -1,9 +1,12 @@
 """Shared FMI 2.0 glue for the project's pythonfmu adapters.
 
 Every FMU adapter derives from :class:`PhysicsSlave`. It declares variables with a unit and a
-description, turns :class:`ModelError` into a one-line log message plus ``fmi2Error``, refuses to
-step after an error, and completes the model description that pythonfmu writes (unit
+description, turns :class:`ModelError` (and any other exception) into a one-line error log
+message, refuses to step after an error, refuses unknown value references and fixed parameters
+set after initialisation, and completes the model description that pythonfmu writes (unit
 definitions, ``unit`` attributes, ``InitialUnknowns``) so that ``fmpy.validation`` finds nothing.
+Nothing is raised into pythonfmu (its C++ layer corrupts reference counts then); the FMU's C
+front (cosim/build.py) turns a call that logged an error into ``fmi2Error``.
 
 This module ships inside every FMU (``resources/fmus/fmi_base.py``); it has no project imports.
 """
@@ -67,7 +70,9 @@ class PhysicsSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self._units: dict[int, str] = {}
         self._reals: dict[int, str] = {}       # value reference -> attribute, every Real
-        self._settable: dict[int, str] = {}    # the Reals a host may set
+        self._settable: dict[int, str] = {}    # the Reals a host may set before initialisation ends
+        self._tunable: dict[int, str] = {}     # ... and after: inputs, tunable parameters
+        self._others: dict[int, tuple[type, str]] = {}  # Integer/String vr -> (type, attribute)
         self._failed: str | None = None
         self._initialized = False
 
@@ -94,18 +99,24 @@ class PhysicsSlave(Fmi2Slave):
         self._reals[var.value_reference] = name
         if causality in ("input", "parameter"):
             self._settable[var.value_reference] = name
+        if causality == "input" or tunable:
+            self._tunable[var.value_reference] = name
 
     def integer(self, name: str, description: str, start: int) -> None:
         """Declare a fixed Integer parameter stored as attribute ``name``."""
         setattr(self, name, int(start))
-        self.register_variable(Integer(name, causality=Fmi2Causality.parameter,
-                                       variability=Fmi2Variability.fixed, description=description))
+        var = Integer(name, causality=Fmi2Causality.parameter,
+                      variability=Fmi2Variability.fixed, description=description)
+        self.register_variable(var)
+        self._others[var.value_reference] = (int, name)
 
     def string(self, name: str, description: str, start: str) -> None:
         """Declare a fixed String parameter stored as attribute ``name``."""
         setattr(self, name, start)
-        self.register_variable(String(name, causality=Fmi2Causality.parameter,
-                                      variability=Fmi2Variability.fixed, description=description))
+        var = String(name, causality=Fmi2Causality.parameter,
+                     variability=Fmi2Variability.fixed, description=description)
+        self.register_variable(var)
+        self._others[var.value_reference] = (str, name)
 
     # -- life cycle ---------------------------------------------------------------------------
     def setup(self) -> None:
@@ -119,6 +130,8 @@ class PhysicsSlave(Fmi2Slave):
         """Recompute direct-feedthrough outputs after inputs were set (default: nothing)."""
 
     # -- value access: attribute look-ups without pythonfmu's per-variable closures ------------
+    # A bad value reference is logged as an error, never raised: an exception that reaches
+    # pythonfmu's C++ layer corrupts reference counts.
     def get_real(self, vrs):
         names = self._reals
         try:
@@ -130,16 +143,61 @@ class PhysicsSlave(Fmi2Slave):
             return [getattr(self, names[vr]) if vr in names else math.nan for vr in vrs]
 
     def set_real(self, vrs, values):
-        names = self._settable
+        names = self._tunable if self._initialized else self._settable
         for vr, value in zip(vrs, values):
             name = names.get(vr)
             if name is None:
-                self.log(f"{self.instance_name}: fmi2SetReal: value reference {vr} is not a "
-                         "Real input or parameter of this FMU", Fmi2Status.error)
+                self._refuse("fmi2SetReal", vr, vr in self._settable)
                 continue
             setattr(self, name, value)
         if self._initialized and self._failed is None:
             self._guard("input update", self.on_inputs)
+
+    def _refuse(self, call: str, vr: int, fixed: bool) -> None:
+        if fixed:
+            self.log(f"{self.instance_name}: {call}: value reference {vr} is a fixed parameter; "
+                     "set it before initialisation ends", Fmi2Status.error)
+        else:
+            self.log(f"{self.instance_name}: {call}: value reference {vr} is not an input or "
+                     f"parameter of type {call[7:]} in this FMU", Fmi2Status.error)
+
+    def _get_other(self, call: str, kind: type, vrs, missing):
+        values = []
+        for vr in vrs:
+            found = self._others.get(vr)
+            if found is None or found[0] is not kind:
+                self.log(f"{self.instance_name}: {call}: value reference {vr} is not a "
+                         f"variable of type {call[7:]} in this FMU", Fmi2Status.error)
+                values.append(missing)
+            else:
+                values.append(getattr(self, found[1]))
+        return values
+
+    def _set_other(self, call: str, kind: type, vrs, values) -> None:
+        for vr, value in zip(vrs, values):
+            found = self._others.get(vr)
+            if found is None or found[0] is not kind or self._initialized:
+                self._refuse(call, vr, found is not None and found[0] is kind)
+            else:
+                setattr(self, found[1], kind(value))
+
+    def get_integer(self, vrs):
+        return self._get_other("fmi2GetInteger", int, vrs, 0)
+
+    def get_string(self, vrs):
+        return self._get_other("fmi2GetString", str, vrs, "")
+
+    def get_boolean(self, vrs):
+        return self._get_other("fmi2GetBoolean", bool, vrs, False)
+
+    def set_integer(self, vrs, values):
+        self._set_other("fmi2SetInteger", int, vrs, values)
+
+    def set_string(self, vrs, values):
+        self._set_other("fmi2SetString", str, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._set_other("fmi2SetBoolean", bool, vrs, values)
 
     def _guard(self, what: str, action: Callable[[], None]) -> bool:
         if self._failed is not None:
@@ -151,8 +209,10 @@ class PhysicsSlave(Fmi2Slave):
             return True
         except (ModelError, ValueError, OSError) as exc:
             self._failed = str(exc)
-            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
-            return False
+        except Exception as exc:  # a bug: still reported, never raised into pythonfmu
+            self._failed = f"internal error in {what}: {type(exc).__name__}: {exc}"
+        self.log(f"{self.instance_name}: {self._failed}", Fmi2Status.error)
+        return False
 
     def exit_initialization_mode(self):
         # A failure is logged with error status and refuses every later step, but is not

@@ -193,3 +193,15 @@ def test_modes_command_prints_both_suspensions(fmu_dir, capsys):
     for mode in ("bounce", "roll", "pitch", "wheel hop"):
         assert mode in text
     assert "HIS fluid modes" in text
+
+
+def test_export_ssp_command_writes_a_package(tmp_path, fmu_dir, capsys):
+    import zipfile
+
+    out = tmp_path / "car.ssp"
+    assert main(["export-ssp", "--suspension", "conventional", "--out", str(out),
+                 "--build-dir", str(fmu_dir)]) == 0
+    names = zipfile.ZipFile(out).namelist()
+    assert "SystemStructure.ssd" in names
+    assert {"resources/vehicle9dof.fmu", "resources/tyre_mf.fmu",
+            "resources/conventional_damper.fmu", "resources/manoeuvre.fmu"} <= set(names)

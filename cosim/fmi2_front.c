@@ -1,0 +1,477 @@
+/* FMI 2.0 front binary for a pythonfmu FMU (Linux); pythonfmu's own binary is
+ * binaries/linux64/pythonfmu-export.so beside this one, and resources/python_host.txt names
+ * the Python the FMU was built with.
+ *
+ * - Python: in a host process without Python (a C or C++ tool) load the recorded libpython
+ *   with RTLD_GLOBAL before pythonfmu's binary, so its Python symbols resolve (pythonfmu
+ *   issue 202: "undefined symbol: _Py_NoneStruct"), and start the interpreter as the recorded
+ *   executable, which brings that environment's site-packages (numpy, scipy). Python is never
+ *   finalised (numpy cannot be imported again into a restarted interpreter).
+ * - Status: the FMI 2.0 calling sequence is checked per instance. A call out of order, an
+ *   unsupported call, or a call during which the model logged an error returns fmi2Error and
+ *   leaves the instance in the error state, in which only get, reset and free are accepted.
+ *   Errors and warnings always reach the host's logger; other messages when logging is on.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <wchar.h>
+
+#define EXPORT __attribute__((visibility("default")))
+
+typedef void *fmi2Component, *fmi2ComponentEnvironment, *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer, fmi2Boolean;
+typedef const char *fmi2String;
+typedef char fmi2Byte;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String,
+                                   fmi2String, ...);
+typedef struct {
+    fmi2CallbackLogger logger;
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+/* pythonfmu's functions that are forwarded */
+static struct {
+    fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                 const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
+    void (*FreeInstance)(fmi2Component);
+    fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean,
+                                  fmi2Real);
+    fmi2Status (*EnterInitializationMode)(fmi2Component);
+    fmi2Status (*ExitInitializationMode)(fmi2Component);
+    fmi2Status (*Terminate)(fmi2Component);
+    fmi2Status (*Reset)(fmi2Component);
+    fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference *, size_t, fmi2Real *);
+    fmi2Status (*GetInteger)(fmi2Component, const fmi2ValueReference *, size_t, fmi2Integer *);
+    fmi2Status (*GetBoolean)(fmi2Component, const fmi2ValueReference *, size_t, fmi2Boolean *);
+    fmi2Status (*GetString)(fmi2Component, const fmi2ValueReference *, size_t, fmi2String *);
+    fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference *, size_t, const fmi2Real *);
+    fmi2Status (*SetInteger)(fmi2Component, const fmi2ValueReference *, size_t,
+                             const fmi2Integer *);
+    fmi2Status (*SetBoolean)(fmi2Component, const fmi2ValueReference *, size_t,
+                             const fmi2Boolean *);
+    fmi2Status (*SetString)(fmi2Component, const fmi2ValueReference *, size_t, const fmi2String *);
+    fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+    fmi2Status (*GetRealStatus)(fmi2Component, fmi2StatusKind, fmi2Real *);
+} py;
+
+static const char *const FORWARDED[] = { /* in the order of the fields of `py` */
+    "fmi2Instantiate", "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal", "fmi2GetInteger",
+    "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean",
+    "fmi2SetString", "fmi2DoStep", "fmi2GetRealStatus"};
+
+_Static_assert(sizeof py == sizeof FORWARDED / sizeof *FORWARDED * sizeof(void *),
+               "one name per field of py");
+
+enum { INSTANTIATED = 1, INITIALISING = 2, STEPPING = 4, STEP_FAILED = 8, TERMINATED = 16,
+       FAILED = 32 };
+#define ANY (INSTANTIATED | INITIALISING | STEPPING | STEP_FAILED | TERMINATED | FAILED)
+#define SETTABLE (INSTANTIATED | INITIALISING | STEPPING)
+
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions host, relay; /* the host's callbacks; those pythonfmu gets */
+    char *name;
+    int state, logging;
+    fmi2Status worst; /* worst status the model logged during the current call */
+} Instance;
+
+static const char *category(fmi2Status s)
+{
+    static const char *const names[] = {"logStatusOK", "logStatusWarning", "logStatusDiscard",
+                                        "logStatusError", "logStatusFatal", "logStatusPending"};
+    return s <= fmi2Pending ? names[s] : "logAll";
+}
+
+/* Hosts differ: some format the message (C tools), some take it as is (fmpy, via ctypes).
+ * Plain text with '%' doubled suits both unless the text has a '%'. */
+static void emit(const fmi2CallbackFunctions *f, fmi2String name, fmi2Status s, fmi2String cat,
+                 const char *text)
+{
+    char safe[4200];
+    size_t j = 0;
+    for (const char *p = text; *p && j < sizeof safe - 2; p++) {
+        if (*p == '%') safe[j++] = '%';
+        safe[j++] = *p;
+    }
+    safe[j] = 0;
+    if (f && f->logger)
+        f->logger(f->componentEnvironment, name, s, cat ? cat : category(s), safe);
+    else
+        fprintf(stderr, "%s: %s\n", name ? name : "FMU", text);
+}
+
+/* A message of this front, prefixed with the instance name like the model's own. */
+static void say(const fmi2CallbackFunctions *f, fmi2String name, fmi2Status s, const char *fmt, ...)
+{
+    char text[2048];
+    int n = snprintf(text, sizeof text, "%s: ", name ? name : "FMU");
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(text + n, sizeof text - n, fmt, args);
+    va_end(args);
+    emit(f, name, s, NULL, text);
+}
+
+/* pythonfmu's logger calls: the message is plain text, passed as the format. */
+static void relay_log(fmi2ComponentEnvironment env, fmi2String name, fmi2Status s, fmi2String cat,
+                      fmi2String message, ...)
+{
+    Instance *in = env;
+    if (s > in->worst) in->worst = s;
+    if (in->logging || s != fmi2OK) emit(&in->host, name, s, cat, message ? message : "");
+}
+
+/* Path of the file `name` relative to the folder of this binary. */
+static int beside(const char *name, char *out, size_t n)
+{
+    Dl_info info;
+    if (!dladdr((void *)&beside, &info) || !info.dli_fname) return 0;
+    const char *slash = strrchr(info.dli_fname, '/');
+    int dir = slash ? (int)(slash - info.dli_fname) : 1;
+    return snprintf(out, n, "%.*s/%s", dir, slash ? info.dli_fname : ".", name) < (int)n;
+}
+
+/* Value of `key` in resources/python_host.txt ("key=value" lines), or "". */
+static void host_setting(const char *key, char *out, size_t n)
+{
+    char path[4096], line[4096];
+    size_t k = strlen(key);
+    out[0] = 0;
+    if (!beside("../../resources/python_host.txt", path, sizeof path)) return;
+    FILE *f = fopen(path, "r");
+    if (!f) return;
+    while (fgets(line, sizeof line, f))
+        if (!strncmp(line, key, k) && line[k] == '=') {
+            line[strcspn(line, "\r\n")] = 0;
+            snprintf(out, n, "%s", line + k + 1);
+            break;
+        }
+    fclose(f);
+}
+
+static int start_python(const fmi2CallbackFunctions *f, fmi2String name)
+{
+    char lib[4096], exe[4096];
+    void *h = RTLD_DEFAULT;
+    int (*is_initialised)(void) = (int (*)(void))dlsym(h, "Py_IsInitialized");
+    if (!is_initialised) { /* no Python in this process yet */
+        const char *env = getenv("HIS_FMU_LIBPYTHON");
+        if (env && *env) snprintf(lib, sizeof lib, "%s", env);
+        else host_setting("libpython", lib, sizeof lib);
+        h = *lib ? dlopen(lib, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE) : NULL;
+        if (!h) {
+            say(f, name, fmi2Error, "fmi2Instantiate: cannot load the Python library '%s' (%s); "
+                "set HIS_FMU_LIBPYTHON to the libpython3.x.so of a Python with numpy and scipy",
+                lib, *lib ? dlerror() : "none recorded at build time");
+            return 0;
+        }
+        is_initialised = (int (*)(void))dlsym(h, "Py_IsInitialized");
+    }
+    if (!is_initialised) {
+        say(f, name, fmi2Error, "fmi2Instantiate: '%s' is not a Python library", lib);
+        return 0;
+    }
+    if (is_initialised()) return 1;
+    wchar_t *(*decode)(const char *, size_t *) = dlsym(h, "Py_DecodeLocale");
+    void (*set_program_name)(const wchar_t *) = dlsym(h, "Py_SetProgramName");
+    void (*initialise)(int) = dlsym(h, "Py_InitializeEx");
+    void *(*save_thread)(void) = dlsym(h, "PyEval_SaveThread");
+    if (!initialise || !save_thread) {
+        say(f, name, fmi2Error, "fmi2Instantiate: the Python library lacks Py_InitializeEx");
+        return 0;
+    }
+    const char *env = getenv("HIS_FMU_PYTHON");
+    if (env && *env) snprintf(exe, sizeof exe, "%s", env);
+    else host_setting("executable", exe, sizeof exe);
+    if (*exe && decode && set_program_name) {
+        wchar_t *program = decode(exe, NULL); /* kept: Python keeps the pointer */
+        if (program) set_program_name(program);
+    }
+    initialise(0); /* 0: leave the host's signal handlers alone */
+    save_thread(); /* release the GIL; pythonfmu takes it per call */
+    return 1;
+}
+
+/* pythonfmu keeps a global reference to its interpreter guard besides the one in each instance;
+ * at process exit its library destructor resets that global after C++ static destruction has
+ * already destroyed it (use after free, heap corruption). Dropping the global reference after
+ * every instantiation avoids that; the instances keep theirs. */
+static void (*release_python_state)(void);
+
+static int load_pythonfmu(const fmi2CallbackFunctions *f, fmi2String name)
+{
+    char path[4096];
+    if (!beside("pythonfmu-export.so", path, sizeof path)) {
+        say(f, name, fmi2Error, "fmi2Instantiate: cannot locate this FMU's binaries folder");
+        return 0;
+    }
+    void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
+    if (!h) {
+        say(f, name, fmi2Error, "fmi2Instantiate: cannot load %s: %s", path, dlerror());
+        return 0;
+    }
+    void **slot = (void **)&py;
+    for (size_t i = 0; i < sizeof FORWARDED / sizeof *FORWARDED; i++)
+        if (!(slot[i] = dlsym(h, FORWARDED[i]))) {
+            say(f, name, fmi2Error, "fmi2Instantiate: %s lacks %s", path, FORWARDED[i]);
+            return 0;
+        }
+    release_python_state = (void (*)(void))dlsym(h, "finalizePythonInterpreter");
+    return 1;
+}
+
+static int ready(const fmi2CallbackFunctions *f, fmi2String name)
+{
+    static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
+    static int done = 0;
+    pthread_mutex_lock(&lock);
+    if (!done) done = start_python(f, name) && load_pythonfmu(f, name);
+    int ok = done;
+    pthread_mutex_unlock(&lock);
+    return ok;
+}
+
+static const char *state_text(int state)
+{
+    switch (state) {
+    case INSTANTIATED: return "before fmi2EnterInitializationMode";
+    case INITIALISING: return "in initialisation mode";
+    case STEPPING: return "in step mode";
+    case STEP_FAILED: return "after a discarded step";
+    case TERMINATED: return "after fmi2Terminate";
+    default: return "after an error (only get, fmi2Reset and fmi2FreeInstance are accepted)";
+    }
+}
+
+/* Start a call: 1 if `allowed` contains the instance's state, else log, fail the instance, 0. */
+static int begin(Instance *in, const char *fn, int allowed)
+{
+    if (!in) return 0;
+    if (!(in->state & allowed)) {
+        say(&in->host, in->name, fmi2Error, "%s is not allowed %s", fn, state_text(in->state));
+        in->state = FAILED;
+        return 0;
+    }
+    in->worst = fmi2OK;
+    return 1;
+}
+
+/* End a call: an error the model logged makes it fmi2Error; fmi2Error fails the instance. */
+static fmi2Status end(Instance *in, fmi2Status s, int next)
+{
+    if (s < fmi2Error && in->worst >= fmi2Error) s = fmi2Error;
+    if (s >= fmi2Error) in->state = FAILED;
+    else if (s == fmi2Discard) in->state = STEP_FAILED;
+    else if (next) in->state = next;
+    return s;
+}
+
+static fmi2Status unsupported(fmi2Component c, const char *fn)
+{
+    Instance *in = c;
+    if (!in) return fmi2Error;
+    say(&in->host, in->name, fmi2Error, "%s is not supported by this FMU", fn);
+    in->state = FAILED;
+    return fmi2Error;
+}
+
+EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                                     fmi2String resources, const fmi2CallbackFunctions *f,
+                                     fmi2Boolean visible, fmi2Boolean logging)
+{
+    char expected[256];
+    if (!f) return NULL;
+    if (!name || !*name || !resources) {
+        say(f, name, fmi2Error, "fmi2Instantiate: instance name and resource location are required");
+        return NULL;
+    }
+    if (type != fmi2CoSimulation) {
+        say(f, name, fmi2Error, "fmi2Instantiate: this FMU supports Co-Simulation only");
+        return NULL;
+    }
+    host_setting("guid", expected, sizeof expected);
+    if (*expected && (!guid || strcmp(guid, expected))) {
+        say(f, name, fmi2Error, "fmi2Instantiate: GUID %s does not match this FMU's %s",
+            guid ? guid : "(null)", expected);
+        return NULL;
+    }
+    if (!ready(f, name)) return NULL;
+    Instance *in = calloc(1, sizeof *in);
+    if (!in || !(in->name = strdup(name))) {
+        free(in);
+        say(f, name, fmi2Error, "fmi2Instantiate: out of memory");
+        return NULL;
+    }
+    in->host = in->relay = *f;
+    in->relay.logger = relay_log;
+    in->relay.componentEnvironment = in;
+    in->logging = logging;
+    in->inner = py.Instantiate(name, type, guid, resources, &in->relay, visible, 1);
+    if (release_python_state) release_python_state();
+    if (!in->inner || in->worst >= fmi2Error) {
+        say(f, name, fmi2Error, "fmi2Instantiate: the Python model could not be created (see "
+            "the message above; the FMU needs the Python recorded in resources/python_host.txt, "
+            "or HIS_FMU_PYTHON / HIS_FMU_LIBPYTHON)");
+        if (in->inner) py.FreeInstance(in->inner);
+        free(in->name);
+        free(in);
+        return NULL;
+    }
+    in->state = INSTANTIATED;
+    return in;
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c)
+{
+    Instance *in = c;
+    if (!in) return;
+    py.FreeInstance(in->inner);
+    free(in->name);
+    free(in);
+}
+
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
+                                      const fmi2String categories[])
+{
+    Instance *in = c;
+    if (!begin(in, "fmi2SetDebugLogging", ANY)) return fmi2Error;
+    in->logging = on;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, fmi2Real tol,
+                                      fmi2Real start, fmi2Boolean stop_defined, fmi2Real stop)
+{
+    Instance *in = c;
+    if (!begin(in, "fmi2SetupExperiment", INSTANTIATED)) return fmi2Error;
+    return end(in, py.SetupExperiment(in->inner, tol_defined, tol, start, stop_defined, stop), 0);
+}
+
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    Instance *in = c;
+    if (!begin(in, "fmi2EnterInitializationMode", INSTANTIATED)) return fmi2Error;
+    return end(in, py.EnterInitializationMode(in->inner), INITIALISING);
+}
+
+EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    Instance *in = c;
+    if (!begin(in, "fmi2ExitInitializationMode", INITIALISING)) return fmi2Error;
+    return end(in, py.ExitInitializationMode(in->inner), STEPPING);
+}
+
+EXPORT fmi2Status fmi2Terminate(fmi2Component c)
+{
+    Instance *in = c;
+    if (!begin(in, "fmi2Terminate", STEPPING | STEP_FAILED)) return fmi2Error;
+    return end(in, py.Terminate(in->inner), TERMINATED);
+}
+
+EXPORT fmi2Status fmi2Reset(fmi2Component c)
+{
+    Instance *in = c;
+    if (!begin(in, "fmi2Reset", ANY)) return fmi2Error;
+    return end(in, py.Reset(in->inner), INSTANTIATED);
+}
+
+#define ACCESS(fn, field, type, allowed)                                                      \
+    EXPORT fmi2Status fn(fmi2Component c, const fmi2ValueReference vr[], size_t n, type v[])  \
+    {                                                                                         \
+        Instance *in = c;                                                                     \
+        if (!begin(in, #fn, allowed)) return fmi2Error;                                       \
+        if (n && (!vr || !v)) {                                                               \
+            say(&in->host, in->name, fmi2Error, "%s: null array", #fn);                      \
+            in->state = FAILED;                                                               \
+            return fmi2Error;                                                                 \
+        }                                                                                     \
+        return end(in, n ? py.field(in->inner, vr, n, v) : fmi2OK, 0);                        \
+    }
+ACCESS(fmi2GetReal, GetReal, fmi2Real, ANY)
+ACCESS(fmi2GetInteger, GetInteger, fmi2Integer, ANY)
+ACCESS(fmi2GetBoolean, GetBoolean, fmi2Boolean, ANY)
+ACCESS(fmi2GetString, GetString, fmi2String, ANY)
+ACCESS(fmi2SetReal, SetReal, const fmi2Real, SETTABLE)
+ACCESS(fmi2SetInteger, SetInteger, const fmi2Integer, SETTABLE)
+ACCESS(fmi2SetBoolean, SetBoolean, const fmi2Boolean, SETTABLE)
+ACCESS(fmi2SetString, SetString, const fmi2String, SETTABLE)
+
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set_prior)
+{
+    Instance *in = c;
+    if (!begin(in, "fmi2DoStep", STEPPING)) return fmi2Error;
+    if (!(h > 0.0)) {
+        say(&in->host, in->name, fmi2Error, "fmi2DoStep: step size %g is not positive", h);
+        in->state = FAILED;
+        return fmi2Error;
+    }
+    return end(in, py.DoStep(in->inner, t, h, no_set_prior), STEPPING);
+}
+
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Real *value)
+{
+    Instance *in = c;
+    if (!begin(in, "fmi2GetRealStatus", STEPPING | STEP_FAILED | TERMINATED)) return fmi2Error;
+    if (kind != fmi2LastSuccessfulTime || !value) return unsupported(c, "fmi2GetRealStatus for this kind");
+    return end(in, py.GetRealStatus(in->inner, kind, value), 0);
+}
+
+EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind kind,
+                                       fmi2Boolean *value)
+{
+    Instance *in = c;
+    if (!begin(in, "fmi2GetBooleanStatus", STEPPING | STEP_FAILED | TERMINATED)) return fmi2Error;
+    if (kind != fmi2Terminated || !value) return unsupported(c, "fmi2GetBooleanStatus for this kind");
+    *value = in->state == STEP_FAILED; /* a discarded step ends the simulation */
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
+{ return unsupported(c, "fmi2GetStatus"); }
+EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
+{ return unsupported(c, "fmi2GetIntegerStatus"); }
+EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
+{ return unsupported(c, "fmi2GetStringStatus"); }
+EXPORT fmi2Status fmi2CancelStep(fmi2Component c)
+{ return unsupported(c, "fmi2CancelStep (steps are synchronous)"); }
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
+{ return unsupported(c, "fmi2GetFMUstate"); }
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
+{ return unsupported(c, "fmi2SetFMUstate"); }
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s)
+{ return unsupported(c, "fmi2FreeFMUstate"); }
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n)
+{ return unsupported(c, "fmi2SerializedFMUstateSize"); }
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+{ return unsupported(c, "fmi2SerializeFMUstate"); }
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n,
+                                          fmi2FMUstate *s)
+{ return unsupported(c, "fmi2DeSerializeFMUstate"); }
+EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[],
+                                               size_t nu, const fmi2ValueReference z[], size_t nz,
+                                               const fmi2Real dv[], fmi2Real dz[])
+{ return unsupported(c, "fmi2GetDirectionalDerivative"); }
+EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                              size_t n, const fmi2Integer order[],
+                                              const fmi2Real v[])
+{ return unsupported(c, "fmi2SetRealInputDerivatives"); }
+EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                               size_t n, const fmi2Integer order[], fmi2Real v[])
+{ return unsupported(c, "fmi2GetRealOutputDerivatives"); }

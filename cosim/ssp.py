@@ -1,0 +1,135 @@
+"""Export the co-simulated car as an SSP 1.0 package (``python -m cosim export-ssp``).
+
+The package is a zip with ``SystemStructure.ssd`` and the FMUs under ``resources/``. The SSD
+holds the components of :func:`cosim.system.vehicle_system` (one connector per FMU input,
+output and parameter, with units), the connections, every parameter value this project would
+set (``ssv`` parameter sets inline) and the default experiment. The experiment carries the Open
+Simulation Platform annotation ``osp:FixedStepAlgorithm`` with the communication step, so
+libcosim (``libcosimpy``) runs the system at that step. libcosim couples by Jacobi with every
+input one step behind its source; docs/interop.md says how that compares with this project's
+master.
+"""
+from __future__ import annotations
+
+import math
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from fmpy import read_model_description
+
+from cosim.build import DEFAULT_BUILD_DIR, build_all
+from cosim.run import DEFAULT_STEP
+from cosim.scenarios import SCENARIO_TYPES, Scenario
+from cosim.system import SUSPENSIONS, System, vehicle_system
+
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+      "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
+_KINDS = ("input", "output", "parameter")
+
+
+def _q(tag: str) -> str:
+    prefix, name = tag.split(":")
+    return f"{{{NS[prefix]}}}{name}"
+
+
+def _sub(parent: ET.Element, tag: str, **attrs) -> ET.Element:
+    return ET.SubElement(parent, _q(tag), {k: str(v) for k, v in attrs.items()})
+
+
+def _value(kind: str, value) -> str:
+    if kind == "Boolean":
+        return "true" if value else "false"
+    if kind == "Real":
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"parameter value {value!r} is not finite")
+        return repr(value)
+    return str(int(value)) if kind == "Integer" else str(value)
+
+
+def system_structure(system: System, fmus: dict[str, Path], stop_time: float, step: float,
+                     name: str) -> bytes:
+    """The SSD (XML) of ``system`` whose FMU ``f`` is ``resources/<f>.fmu``."""
+    for prefix, uri in NS.items():
+        ET.register_namespace(prefix, uri)
+    root = ET.Element(_q("ssd:SystemStructureDescription"), {"version": "1.0", "name": name})
+    ssd_system = _sub(root, "ssd:System", name=name)
+    elements = _sub(ssd_system, "ssd:Elements")
+    descriptions = {f: read_model_description(str(fmus[f])) for f in {c.fmu for c in system.components}}
+    units: dict[str, object] = {}
+    for comp in system.components:
+        md = descriptions[comp.fmu]
+        element = _sub(elements, "ssd:Component", name=comp.name,
+                       type="application/x-fmu-sharedlibrary", source=f"resources/{comp.fmu}.fmu")
+        connectors = _sub(element, "ssd:Connectors")
+        variables = {v.name: v for v in md.modelVariables}
+        for v in md.modelVariables:
+            if v.causality not in _KINDS:
+                continue
+            connector = _sub(connectors, "ssd:Connector", name=v.name, kind=v.causality)
+            kind = _sub(connector, f"ssc:{v.type}")
+            if v.type == "Real" and v.unit:
+                kind.set("unit", v.unit)
+                units[v.unit] = next(u for u in md.unitDefinitions if u.name == v.unit)
+        if comp.parameters:
+            values = _sub(_sub(_sub(element, "ssd:ParameterBindings"), "ssd:ParameterBinding"),
+                          "ssd:ParameterValues")
+            pset = _sub(values, "ssv:ParameterSet", version="1.0", name=f"{comp.name}_parameters")
+            parameters = _sub(pset, "ssv:Parameters")
+            for key, value in comp.parameters.items():
+                if key not in variables or variables[key].causality != "parameter":
+                    raise ValueError(f"{comp.name}: {key!r} is not a parameter of FMU {comp.fmu}")
+                kind = variables[key].type
+                _sub(_sub(parameters, "ssv:Parameter", name=key), f"ssv:{kind}",
+                     value=_value(kind, value))
+    connections = _sub(ssd_system, "ssd:Connections")
+    for c in system.connections:
+        _sub(connections, "ssd:Connection", startElement=c.source, startConnector=c.output,
+             endElement=c.target, endConnector=c.input)
+    unit_defs = _sub(root, "ssd:Units")
+    for unit_name, unit in sorted(units.items()):
+        base = unit.baseUnit
+        exponents = {k: getattr(base, k) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+                     if base is not None and getattr(base, k)}
+        _sub(_sub(unit_defs, "ssc:Unit", name=unit_name), "ssc:BaseUnit", **exponents)
+    experiment = _sub(root, "ssd:DefaultExperiment", startTime=0.0, stopTime=repr(float(stop_time)))
+    annotation = _sub(_sub(experiment, "ssd:Annotations"), "ssc:Annotation",
+                      type="com.opensimulationplatform")
+    _sub(_sub(annotation, "osp:Algorithm"), "osp:FixedStepAlgorithm", baseStepSize=repr(float(step)))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def export_ssp(suspension: str, out: Path, build_dir: Path = DEFAULT_BUILD_DIR,
+               scenario: Scenario | None = None, step: float = DEFAULT_STEP,
+               tyre: dict | None = None, vehicle: dict | None = None,
+               suspension_parameters: dict | None = None) -> Path:
+    """Write the car with ``suspension`` ('his' or 'conventional') running ``scenario``
+    (default: the fishhook) as the SSP file ``out``; return its path.
+
+    Parameters as for :func:`cosim.run.run_scenario`. A ``tir_file`` in ``tyre`` is stored as
+    given, so it must exist where the SSP runs."""
+    if suspension not in SUSPENSIONS:
+        raise ValueError(f"suspension = {suspension!r} is not one of {', '.join(SUSPENSIONS)}")
+    if not (step > 0 and math.isfinite(step)):
+        raise ValueError(f"step = {step!r} s must be positive")
+    scenario = scenario or SCENARIO_TYPES["fishhook"].build()
+    system = vehicle_system(suspension,
+                            vehicle={**(vehicle or {}), **scenario.vehicle_parameters()},
+                            tyre=tyre, suspension_parameters=suspension_parameters,
+                            manoeuvre=scenario.manoeuvre_parameters())
+    fmus = build_all(build_dir, names=tuple(dict.fromkeys(c.fmu for c in system.components)))
+    ssd = system_structure(system, fmus, scenario.stop_time, step,
+                           f"{scenario.name}_{suspension}")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(f".{out.name}.part")
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", ssd)
+        for name, path in fmus.items():
+            z.write(path, f"resources/{name}.fmu")
+    partial.replace(out)
+    return out
