@@ -1,8 +1,9 @@
 """The built his_hydraulics FMU: valid, runs under fmpy alone, reports physics errors."""
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
+from fmpy import calloc, extract, free, read_model_description, simulate_fmu
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.validation import validate_fmu
 
 from cosim.build import build_fmu
@@ -18,22 +19,71 @@ def fmu(tmp_path_factory):
     return str(build_fmu("his_hydraulics", build_dir=tmp_path_factory.mktemp("his_fmu")))
 
 
-def run(fmu, **kwargs):
-    """simulate_fmu with the FMU's log captured as (status, message) pairs."""
-    log = []
+_LOG: list = []
+# one logger for the whole module, alive as long as the process: fmpy's simulate_fmu(logger=...)
+# leaves its native logging proxy pointing at a freed callback, which crashes later runs
+_CALLBACKS = fmi2CallbackFunctions()
+_CALLBACKS.logger = fmi2CallbackLoggerTYPE(
+    lambda env, inst, status, cat, msg: _LOG.append((status, msg.decode() if msg else "")))
+_CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+_CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
 
-    def logger(env, instance, status, category, message):
-        log.append((status, message.decode()))
 
+def set_inputs(slave, vr, table, t):
+    if table is not None:
+        names = [c for c in table.dtype.names if c != "time"]
+        slave.setReal([vr[c].valueReference for c in names],
+                      [float(np.interp(t, table["time"], table[c])) for c in names])
+
+
+def run(fmu, stop_time, input=None, start_values=None):
+    """Step the FMU alone at 1 ms, inputs from the ``input`` table (linear interpolation), and
+    return (outputs by name over time, or None after an error status; [(status, message)])."""
+    _LOG.clear()
+    md = read_model_description(fmu)
+    vr = {v.name: v for v in md.modelVariables}
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu),
+                      modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=md.coSimulation.modelIdentifier)
+    slave.instantiate(callbacks=_CALLBACKS, loggingOn=True)
+    rows = []
     try:
-        result = simulate_fmu(fmu, step_size=1e-3, logger=logger, debug_logging=True, **kwargs)
-    except Exception:  # fmpy raises on an error status; the log tells why
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        for name, value in (start_values or {}).items():
+            if vr[name].type == "String":
+                slave.setString([vr[name].valueReference], [value])
+            elif vr[name].type == "Integer":
+                slave.setInteger([vr[name].valueReference], [value])
+            else:
+                slave.setReal([vr[name].valueReference], [value])
+        set_inputs(slave, vr, input, 0.0)          # the rest state is at these inputs
+        slave.exitInitializationMode()
+        n = int(round(stop_time / 1e-3))
+        for k in range(n + 1):
+            t = k * 1e-3
+            set_inputs(slave, vr, input, t)
+            rows.append([t] + slave.getReal([vr[o].valueReference for o in outputs]))
+            if k < n:
+                slave.doStep(t, 1e-3)
+        slave.terminate()
+        result = np.array([tuple(r) for r in rows],
+                          dtype=[("time", float)] + [(o, float) for o in outputs])
+    except Exception:  # an error status; the log tells why
         result = None
-    return result, log
+    finally:
+        slave.freeInstance()
+    return result, list(_LOG)
 
 
 def test_fmu_is_valid(fmu):
     assert validate_fmu(fmu) == []
+
+
+def test_fmu_runs_in_fmpy_simulate_fmu_alone(fmu):
+    r = simulate_fmu(fmu, stop_time=0.05, output_interval=1e-3)
+    assert r["strut_force_fl"][-1] == pytest.approx(STATIC_FORCE, rel=1e-12)
 
 
 def test_fmu_alone_keeps_static_pressures(fmu):
@@ -86,8 +136,7 @@ def test_strut_past_stroke_stops_with_an_error(fmu):
 
 def test_fast_extension_warns_of_cavitation(fmu):
     t = np.array([0.0, 0.03])
-    r, log = run(fmu, stop_time=0.03, output_interval=1e-3,
-                 input=strut_input(t, -1.0 * t, [-1.0, -1.0]))
+    r, log = run(fmu, stop_time=0.03, input=strut_input(t, -1.0 * t, [-1.0, -1.0]))
     warnings = [m for s, m in log if s == 1]
     assert any(m.startswith("his_hydraulics: cavitation starts in chamber fl_top at t=")
                for m in warnings), log
