@@ -179,9 +179,14 @@ class Bus:
         self.history = np.zeros((3, len(self.row)))   # consistent rows at t, t - h, t - 2h
         self.order = [n for n in system.exchange_order()]
         position = {n: k for k, n in enumerate(self.order)}
-        # instances fed by one read later in the order: set and read once more at the end
-        self._again = [n for n in self.order if any(position[c.source] >= position[n]
-                                                    for c in incoming.get(n, []))]
+        # FMUs whose outputs depend on no input (ModelStructure dependencies="") are read
+        # without setting their inputs first, and their inputs are set once, at the end
+        self._direct = {n for n, inst in instances.items()
+                        if any(u.dependencies is None or u.dependencies for u in inst.md.outputs)}
+        self._last = [n for n in self.order if n not in self._direct and n in incoming]
+        # direct feed-through FMUs fed by one read later in the order: set and read again
+        self._again = [n for n in self.order if n in self._direct and any(
+            position[c.source] >= position[n] for c in incoming.get(n, []))]
 
     @staticmethod
     def _outputs(inst: FmuInstance) -> list[str]:
@@ -221,11 +226,14 @@ class Bus:
     def exchange(self) -> None:
         """Make the bus consistent at the current communication point."""
         for name in self.order:
-            self.write(name)
+            if name in self._direct:
+                self.write(name)
             self.read(name)
         for name in self._again:
             self.write(name)
             self.read(name)
+        for name in self._last:
+            self.write(name)
 
 
 class Recorder:

@@ -64,7 +64,12 @@ class ModelError(Exception):
 
 class PhysicsSlave(Fmi2Slave):
     """Base adapter: declared variables live as attributes; subclasses implement
-    :meth:`setup` (build the model from parameters) and :meth:`step`."""
+    :meth:`setup` (build the model from parameters) and :meth:`step`.
+
+    ``feedthrough = False`` declares (ModelStructure ``dependencies=""``) that no output depends
+    directly on an input, so a master need not read the outputs again after setting inputs."""
+
+    feedthrough = True
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -254,6 +259,9 @@ class PhysicsSlave(Fmi2Slave):
                     raise ValueError(f"start value of {sv.get('name')} is not finite")
         structure = root.find("ModelStructure")
         outputs = structure.find("Outputs")
+        if outputs is not None and not self.feedthrough:
+            for unknown in outputs:          # outputs depend on time and state only
+                unknown.set("dependencies", "")
         if outputs is not None:
             initial = SubElement(structure, "InitialUnknowns")
             for unknown in outputs:

@@ -12,6 +12,7 @@ class manoeuvre(PhysicsSlave):
     description = ("Manoeuvre signals: handwheel angle (fishhook) and road height under each "
                    "wheel (half-sine bump)")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=7.0, step_size=1e-3)
+    feedthrough = False     # signals of time; the roll-rate input acts within a step
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
