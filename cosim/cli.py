@@ -19,6 +19,8 @@ from cosim.results import (csv_path, deviations, format_deviations, format_table
                            summary, summary_path, write_csv, write_summary)
 from cosim.run import DEFAULT_ALGORITHM, DEFAULT_EXTRAPOLATION, DEFAULT_STEP, run_scenario
 from cosim.scenarios import SCENARIO_TYPES, ScenarioType
+from cosim.sweep import add_arguments as add_sweep_arguments
+from cosim.sweep import main_sweep
 from cosim.system import SUSPENSIONS
 
 
@@ -125,6 +127,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="communication step [s] (osp:FixedStepAlgorithm baseStepSize)")
     ssp.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR,
                      help="where the FMUs are built and cached")
+    sweep = sub.add_parser("sweep", help="run a design study (parameter sweep) on Dask: "
+                           "results table, best designs, Pareto front",
+                           formatter_class=_HelpFormatter)
+    add_sweep_arguments(sweep)
     build = sub.add_parser("build", help="build the FMUs into build/fmus (only stale ones)",
                            formatter_class=_HelpFormatter)
     build.add_argument("--force", action="store_true", help="rebuild even if up to date")
@@ -246,6 +252,8 @@ def main(argv: list[str] | None = None) -> int:
             tyre = dict(cfg.fmus.get("tyre", {}))
             print(report(cfg.fmus.get("vehicle"), tyre or None, lateral=args.lateral))
             return 0
+        if args.command == "sweep":
+            return main_sweep(args)
         if args.command == "export-ssp":
             from cosim.ssp import export_ssp
 
