@@ -46,15 +46,20 @@ def parameters(fmu_path: Path, section: str) -> list:
     return [v for v in md.modelVariables if v.causality == "parameter" and v.name not in skip]
 
 
-def load(path: Path, fmus: dict[str, Path]) -> Config:
-    """Read and check a TOML config; every error names the file, the section and the key."""
-    path = Path(path)
+def read_toml(path: Path) -> dict:
+    """A TOML file's content; a missing or malformed file is a one-line ValueError."""
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise ValueError(f"--config {path}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load(path: Path, fmus: dict[str, Path]) -> Config:
+    """Read and check a TOML config; every error names the file, the section and the key."""
+    path = Path(path)
+    data = read_toml(path)
     known = {"master", "scenario", *FMU_SECTIONS}
     for key in data:
         if key not in known:

@@ -22,7 +22,6 @@ import sys
 import tempfile
 import threading
 import time
-import tomllib
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -292,12 +291,7 @@ _STUDY_KEYS = {"name", "suspension", "scenarios", "sampler", "points", "seed", "
 def load_study(path: Path, fmus: dict[str, Path]) -> Study:
     """Read and check a study file; every error names the file and the setting."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"--config {path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    data = configuration.read_toml(path)
     known = {"study", "parameters", "master", "scenario", *configuration.FMU_SECTIONS}
     for key in data:
         if key not in known:
