@@ -132,7 +132,14 @@ static void relay_log(fmi2ComponentEnvironment env, fmi2String name, fmi2Status 
 {
     Instance *in = env;
     if (s > in->worst) in->worst = s;
-    if (in->logging || s != fmi2OK) emit(&in->host, name, s, cat, message ? message : "");
+    if (in->logging || s != fmi2OK) {
+        char text[4096];                 /* pythonfmu passes a printf format and its arguments */
+        va_list args;
+        va_start(args, message);
+        vsnprintf(text, sizeof text, message ? message : "", args);
+        va_end(args);
+        emit(&in->host, name, s, cat, text);
+    }
 }
 
 /* Path of the file `name` relative to the folder of this binary. */

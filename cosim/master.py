@@ -73,6 +73,7 @@ class FmuInstance:
     def _on_log(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
         text = text.removeprefix(f"{self.name}: ")   # our FMUs name their instance
+        text = text.replace("%%", "%")   # the message is a printf format (FMI 2.0), no arguments
         self._log.append(LogRecord(self.name, _STATUS.get(status, str(status)), text))
 
     def failed(self) -> bool:
