@@ -19,7 +19,6 @@ import math
 import os
 import socket
 import sys
-import tempfile
 import threading
 import time
 from contextlib import contextmanager
@@ -169,12 +168,15 @@ def larger_is_better(address: str) -> bool:
 
 # ---------------------------------------------------------------------------- study file
 
+_RANGE_KEYS = {"low", "high", "log", "levels", "values"}
+
+
 def _flatten(table: dict, prefix: str = "") -> dict:
     """``{"a": {"b": 1}}`` -> ``{"a.b": 1}``, stopping at a parameter's range table."""
     out = {}
     for key, value in table.items():
         name = f"{prefix}{key}"
-        if isinstance(value, dict) and not ({"low", "high", "values", "levels", "log"} & set(value)):
+        if isinstance(value, dict) and not _RANGE_KEYS & set(value):
             out.update(_flatten(value, name + "."))
         else:
             out[name] = value
@@ -237,7 +239,7 @@ def _parameter(where: str, address: str, spec, addresses: _Addresses, sampler: s
     kind = addresses.check(where, address)
     if not isinstance(spec, dict):
         raise ValueError(f"{where}: give {{ low = ..., high = ... }} or {{ values = [...] }}")
-    unknown = set(spec) - {"low", "high", "log", "levels", "values"}
+    unknown = set(spec) - _RANGE_KEYS
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; allowed: "
                          "low, high, log, levels, values")
@@ -307,8 +309,8 @@ def load_study(path: Path, fmus: dict[str, Path]) -> Study:
         raise ValueError(f"{where} suspension = {suspension!r} must be one of "
                          f"{', '.join(SUSPENSIONS)}")
     scenarios = study.get("scenarios", ["fishhook", "bump"])
-    if not isinstance(scenarios, list) or not scenarios \
-            or any(s not in SCENARIO_TYPES for s in scenarios) or len(set(scenarios)) < len(scenarios):
+    if not isinstance(scenarios, list) or not scenarios or len(set(scenarios)) < len(scenarios) \
+            or any(s not in SCENARIO_TYPES for s in scenarios):
         raise ValueError(f"{where} scenarios = {scenarios!r} must list different scenarios out "
                          f"of {', '.join(SCENARIO_TYPES)}")
     scenarios = tuple(scenarios)
@@ -396,7 +398,8 @@ seed = 1                    # the same seed draws the same designs (needed by --
 # the metrics to collect, "<scenario>.<metric>" in SI units (default: all of the scenarios')
 metrics = ["fishhook.peak_roll_angle", "fishhook.peak_roll_rate", "fishhook.min_rcf",
            "bump.peak_roll_angle", "bump.peak_roll_accel", "bump.peak_bounce_accel"]
-# the Pareto front's axes (defaults: <first handling scenario>.peak_roll_angle, bump.peak_roll_accel)
+# the Pareto front's axes (defaults: <first handling scenario>.peak_roll_angle and
+# bump.peak_roll_accel)
 handling = "fishhook.peak_roll_angle"
 ride = "bump.peak_roll_accel"
 references = true           # also run the baseline H2 design and the conventional car
@@ -468,7 +471,6 @@ def run_point(run: Run, study: Study, build_dir: Path = DEFAULT_BUILD_DIR) -> di
 
 
 _LOCK = threading.Lock()       # one co-simulation at a time per process (pythonfmu state)
-_FOLDER: list[Path] = []       # this process's own build folder
 _LOADED: dict[str, str] = {}   # FMU name -> source hash of the build this process holds
 
 
@@ -477,14 +479,9 @@ def _local_build(blobs: dict[str, tuple[str, bytes]]) -> Path:
     own build folder, so processes never race on unpacking and nothing is rebuilt there.
     A process keeps the Python modules of the first build of an FMU it loads, so a worker
     refuses another build, and a worker whose sources differ from the client's."""
-    if not _FOLDER:
-        try:
-            from distributed import get_worker
+    from distributed import get_worker
 
-            _FOLDER.append(Path(get_worker().local_directory) / "his-fmus")
-        except ValueError:   # not in a Dask worker
-            _FOLDER.append(Path(tempfile.mkdtemp(prefix="his-fmus-")))
-    folder = _FOLDER[0]
+    folder = Path(get_worker().local_directory) / "his-fmus"
     for name, (digest, data) in blobs.items():
         if name in _LOADED:
             if _LOADED[name] != digest:
@@ -507,7 +504,7 @@ def _ship(blobs: dict) -> dict:
 
 
 def _task(run: Run, study: Study, blobs: dict, runner: Callable) -> dict:
-    """The Dask task: one run with the FMUs of the scattered ``blobs``."""
+    """The Dask task: one run with the shipped FMUs."""
     with _LOCK:
         return runner(run, study, _local_build(blobs))
 
@@ -832,7 +829,8 @@ def main_sweep(args: argparse.Namespace) -> int:
     if args.resume and args.force:
         raise ValueError("--resume and --force exclude each other")
     if args.scheduler and args.workers:
-        raise ValueError("--workers sizes the embedded cluster; a --scheduler cluster keeps its own")
+        raise ValueError("--workers sizes the embedded cluster; a --scheduler cluster keeps "
+                         "its own")
     fmus = build_all(args.build_dir)
     study = load_study(args.config, fmus)
     out = args.out or Path("results") / args.config.stem

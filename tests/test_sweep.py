@@ -282,9 +282,11 @@ master.algorithm = { values = ["jacobi", "gauss-seidel"] }
 
 
 @pytest.mark.parametrize("text, message", [
-    ('[parameters]\nhydraulics.R_VX = { low = 1.0, high = 2.0 }', "unknown setting 'hydraulics.R_VX'"),
+    ('[parameters]\nhydraulics.R_VX = { low = 1.0, high = 2.0 }',
+     "unknown setting 'hydraulics.R_VX'; known: hydraulics.D_C"),
     ('[parameters]\ndamper.damping_front = { values = [1000.0] }', "has no damper"),
-    ('[study]\nsampler = "sobol"\npoints = 20\n[parameters]\nhydraulics.R_VC = { low = 1.0, high = 2.0 }',
+    ('[study]\nsampler = "sobol"\npoints = 20\n[parameters]\n'
+     'hydraulics.R_VC = { low = 1.0, high = 2.0 }',
      "power of 2 \\(16 or 32\\)"),
     ('[parameters]\nhydraulics.R_VC = { low = 1.0, high = 2.0 }', "levels"),
     ('[parameters]\nhydraulics.R_VC = { low = 2.0, high = 1.0, levels = 2 }', "below high"),
