@@ -306,13 +306,7 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
     log = [] if log is None else log
     instances: dict[str, FmuInstance] = {}
     try:
-        unzipped = {}
-        for comp in system.components:
-            if comp.fmu not in unzipped:
-                unzipdir = unpack(Path(fmus[comp.fmu]))
-                unzipped[comp.fmu] = (unzipdir, read_model_description(unzipdir))
-            unzipdir, md = unzipped[comp.fmu]
-            instances[comp.name] = FmuInstance(comp.name, unzipdir, md, log)
+        instantiate(system, fmus, log, instances)
         bus = Bus(system, instances)
         _initialise(system, instances, bus, stop_time)
         recorder = Recorder(bus, n_steps + 1)
@@ -341,6 +335,19 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
     finally:
         for inst in instances.values():
             inst.free()
+
+
+def instantiate(system: System, fmus: dict[str, Path], log: list[LogRecord],
+                instances: dict[str, "FmuInstance"]) -> None:
+    """Instantiate every component into ``instances`` (filled as it goes, so that the caller
+    can free what was created when a later one fails); instances of one FMU share its
+    unpacked folder."""
+    unpacked = {}
+    for comp in system.components:
+        if comp.fmu not in unpacked:
+            folder = unpack(Path(fmus[comp.fmu]))
+            unpacked[comp.fmu] = (folder, read_model_description(folder))
+        instances[comp.name] = FmuInstance(comp.name, *unpacked[comp.fmu], log)
 
 
 def unpack(fmu: Path) -> str:

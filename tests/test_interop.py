@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from cosim.master import Bus, FmuInstance, simulate, unpack
+from cosim.master import Bus, instantiate, simulate
 from cosim.scenarios import SCENARIO_TYPES
 from cosim.ssp import NS, export_ssp
 from cosim.system import vehicle_system
@@ -53,12 +53,7 @@ def libcosim_scheme(system, fmus, n_steps, step, columns):
     Returns the ``columns`` after every step."""
     log, instances = [], {}
     try:
-        unpacked = {}
-        for comp in system.components:
-            if comp.fmu not in unpacked:
-                folder = unpack(Path(fmus[comp.fmu]))
-                unpacked[comp.fmu] = (folder, read_model_description(folder))
-            instances[comp.name] = FmuInstance(comp.name, *unpacked[comp.fmu], log)
+        instantiate(system, fmus, log, instances)
         bus = Bus(system, instances)
         names = list(instances)
 
