@@ -3,8 +3,12 @@
 ROS2 (Verwer et al. 1999, gamma = 1 + 1/sqrt(2)) is L-stable with the exact Jacobian and of
 order 2 for any Jacobian approximation (a W-method); the explicit time derivative of the
 chamber pressures (pistons moving) enters both stages, which keeps it second order for the
-stiff chamber/valve modes too. One step costs two function evaluations, one LU of the 36x36
-iteration matrix and two solves.
+stiff chamber/valve modes too. One step costs two function evaluations, one inversion of the
+36x36 iteration matrix W = I - gamma*h*J and two products with it (numpy only: a LAPACK LU
+from scipy.linalg is faster per step but importing scipy.linalg costs more than it saves).
+Keeping W over several steps (a W-method may) was measured and rejected: re-forming it only
+after a 1 % drift of a node's stiffness moved the bounce-mode accumulator flow by 0.25 % and
+made the leak into the neutral modes twenty times larger.
 A step is halved when its result is invalid (gas volume gone, a node without oil, pressure
 above max_pressure) or when a node's stiffness changed during it by more than the step can
 follow (cavitation onset or collapse, a chamber close to its end stop); see docs/hydraulics.md.
@@ -14,8 +18,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg.lapack import dgetrf, dgetrs
-from scipy.special import expit
 
 from fmus.his_hydraulics.model import (HydraulicsError, Network, nonlinear_valve, state_scale,
                                        static_state)
@@ -82,30 +84,35 @@ class Stepper:
         key = tuple(strut_x)
         if key != self._ev_x:
             self.check_strokes(key, math.nan)
-            x = np.array(key, dtype=float)
+            geometry = self._geometry(np.array(key, dtype=float))
             ev = self._ev
             if ev is None or ev[4] is not None:
-                self._ev = self._eval(self.y, x)
+                self._ev = self._eval(self.y, geometry)
             else:
                 NL = self.NL
-                dVC = self.VCx @ x
-                zc = (self.y[:NL] - dVC[:NL]) * (self.iw / (self.C0 + dVC[NL:])) + self.zoff
+                zc = (self.y[:NL] - geometry[0]) * geometry[2] + self.zoff
                 z = ev[0].copy()
                 z[:NL] = np.logaddexp(0.0, zc) * self.w + self.pv
                 self._ev = (z, ev[1], zc, ev[3], None)
             self._ev_x = key
         return self._ev
 
-    def _eval(self, y, x):
+    def _geometry(self, x):
+        """(volume change of the liquid nodes, 1/compliance, 1/(compliance*w)) at compressions x."""
+        dVC = self.VCx @ x
+        Cinv = 1.0 / (self.C0 + dVC[self.NL:])
+        return dVC[:self.NL], Cinv, Cinv * self.iw
+
+    def _eval(self, y, geometry):
         """(z = [p, Q], dp/dy of the nodes, cavitation variable zc, node rates, valve terms)."""
         NL, N = self.NL, self.N
-        dVC = self.VCx @ x
-        Cinv = 1.0 / (self.C0 + dVC[NL:])
-        zc = (y[:NL] - dVC[:NL]) * (Cinv * self.iw) + self.zoff     # (p_lin - p_vap)/w
+        dV, Cinv, Ciw = geometry
+        zc = (y[:NL] - dV) * Ciw + self.zoff     # (p_lin - p_vap)/w
+        sp = np.logaddexp(0.0, zc)               # softplus; its derivative is 1 - exp(-sp)
         Vg = np.maximum(self.Vp - y[NL:N], 1e-30)   # <= 0 is caught by _problem
         p_acc = self.Kgas * Vg ** -self.gamma
-        z = np.concatenate((np.logaddexp(0.0, zc) * self.w + self.pv, p_acc, y[N:]))
-        dp = np.concatenate((expit(zc) * Cinv, self.gamma * p_acc / Vg))
+        z = np.concatenate((sp * self.w + self.pv, p_acc, y[N:]))
+        dp = np.concatenate((np.expm1(-sp) * -Cinv, self.gamma * p_acc / Vg))
         nl = None
         if self.net.any_nonlinear:
             dpv = self.Dvn @ z[:N]
@@ -113,8 +120,8 @@ class Stepper:
             nl = (-(self.DvnT_s @ (self.on * q - dpv / self.Rn)), dq - 1.0 / self.Rn)
         return z, dp, zc, dp * self.Gp, nl
 
-    def _problem(self, y, ev, t) -> str | None:
-        """None if the state is physical, else a one-line reason."""
+    def _problem(self, y, ev, t, zc_min) -> str | None:
+        """None if the state is physical, else a one-line reason (zc_min: min of ev's zc)."""
         net = self.net
         z = ev[0]
         zmax = z.max()
@@ -128,7 +135,7 @@ class Stepper:
                         "s is at or below the limit 0 m3")
         if not zmax < math.inf:
             return f"the fluid state became non-finite at t={t:.6g} s"
-        if ev[2].min() < 0.0 and (y[:self.NL] <= -net.V0).any():
+        if zc_min < 0.0 and (y[:self.NL] <= -net.V0).any():
             i = int(np.argmin(y[:self.NL] + net.V0))
             return f"node {net.node_names[i]} ran out of oil at t={t:.6g} s"
         if zmax > self.max_pressure:
@@ -160,17 +167,15 @@ class Stepper:
                                     (GAMMA * h * h) * self.Ft[:, :self.NL])
         return mats
 
-    def _factor(self, h, ev0):
-        """LU of the scaled iteration matrix W = I - gamma*h*J at the step start."""
+    def _inverse(self, h, ev0):
+        """Inverse of the scaled iteration matrix W = I - gamma*h*J at the step start."""
         N = self.N
         cols = ev0[1] * self.sN
-        # W is built transposed in C order, i.e. in the Fortran order LAPACK factors in place
-        WT = self.I - self._matrices(h)[1] * np.concatenate((cols, self.sQ))[:, None]
+        W = self.I - self._matrices(h)[1].T * np.concatenate((cols, self.sQ))[None, :]
         if ev0[4] is not None:
-            WT[:N, :N] += (GAMMA * h) * (self.DvnT_s @ (ev0[4][1][:, None] * self.Dvn
-                                                        * cols[None, :])).T
-        lu, piv, _ = dgetrf(WT.T, overwrite_a=True)
-        return lu, piv
+            W[:N, :N] += (GAMMA * h) * (self.DvnT_s @ (ev0[4][1][:, None] * self.Dvn
+                                                       * cols[None, :]))
+        return np.linalg.inv(W)
 
     def _ros2(self, y, ev0, x1, dVCv, h):
         """One ROS2 step of length h from (y, ev0); x1 = strut compressions at its end,
@@ -178,7 +183,7 @@ class Stepper:
         NL, N = self.NL, self.N
         Fh, _, FgL = self._matrices(h)
         z0, dp0, zc0, _, nl0 = ev0
-        lu, piv = self._factor(h, ev0)
+        winv = self._inverse(h, ev0)
         # explicit time derivative of the chamber pressures at fixed oil inventory
         pt = -dp0[:NL] * (dVCv[:NL] + (self.w * (zc0 - self.zoff)) * dVCv[NL:])
         ft = FgL @ pt
@@ -187,19 +192,22 @@ class Stepper:
         r1 = Fh @ z0 + ft
         if nl0 is not None:
             r1[:N] += h * nl0[0]
-        k1, _ = dgetrs(lu, piv, r1)
-        ev1 = self._eval(y + self.s * k1, x1)
+        k1 = winv @ r1
+        geometry = self._geometry(x1)
+        ev1 = self._eval(y + self.s * k1, geometry)
         r2 = Fh @ ev1[0] - ft - 2.0 * k1
         if ev1[4] is not None:
             r2[:N] += h * ev1[4][0]
-        k2, _ = dgetrs(lu, piv, r2)
+        k2 = winv @ r2
         y_new = y + self.s * (1.5 * k1 + 0.5 * k2)
-        return y_new, self._eval(y_new, x1), ev1[3]
+        return y_new, self._eval(y_new, geometry), ev1[3]
 
     def _advance(self, t, h, x0, v, dVCv, ev0, depth, events):
         x1 = x0 + v * h
         y_new, ev1, stage_rate = self._ros2(self.y, ev0, x1, dVCv, h)
-        problem = self._problem(y_new, ev1, t + h)
+        zc = ev1[2]
+        zc_min = zc.min()
+        problem = self._problem(y_new, ev1, t + h, zc_min)
         rate0 = ev0[3]
         if problem is not None or h * max(np.abs(ev1[3] - rate0).max(),
                                           np.abs(stage_rate - rate0).max()) > STIFFNESS_CHANGE:
@@ -210,8 +218,7 @@ class Stepper:
             if problem is not None:
                 raise HydraulicsError(problem)
         self.y = y_new
-        zc = ev1[2]
-        if zc.min() <= 0.0:
+        if zc_min <= 0.0:
             new = (zc <= 0.0) & ~self.cavitated
             for i in np.flatnonzero(new):
                 events.append((t + h, self.net.node_names[i]))

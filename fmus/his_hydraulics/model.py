@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy.special import expit
 
 from fmus.his_hydraulics.network import WHEELS, Layout, load_layout
 
@@ -54,6 +53,12 @@ _RANGES = {  # name: (low, high, unit); both ends allowed
     "max_pressure": (1e5, 1e12, "Pa"),
 }
 VALVE_CHARACTERISTICS = ("linear", "nonlinear")
+
+
+def expit(z):
+    """Logistic function 1/(1 + exp(-z)), overflow-free (numpy only: importing scipy.special
+    would add a tenth of a second to every FMU load)."""
+    return 0.5 + 0.5 * np.tanh(0.5 * z)
 
 
 class HydraulicsError(ValueError):
