@@ -10,11 +10,9 @@ import math
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
 from cosim import config as configuration
 from cosim.build import DEFAULT_BUILD_DIR, build_all
-from cosim.master import ALGORITHMS, EXTRAPOLATION, SimulationError
+from cosim.master import ALGORITHMS, EXTRAPOLATION_ORDERS, SimulationError
 from cosim.results import (csv_path, deviations, format_deviations, format_table, metrics,
                            summary, summary_path, write_csv, write_summary)
 from cosim.run import DEFAULT_ALGORITHM, DEFAULT_EXTRAPOLATION, DEFAULT_STEP, run_scenario
@@ -73,7 +71,7 @@ def _add_scenario(sub, st: ScenarioType) -> None:
                         help=f"communication step [s] (default: {DEFAULT_STEP:g})")
     master.add_argument("--algorithm", choices=ALGORITHMS, default=None,
                         help=f"coupling scheme (default: {DEFAULT_ALGORITHM})")
-    master.add_argument("--extrapolation", type=int, choices=sorted(EXTRAPOLATION),
+    master.add_argument("--extrapolation", type=int, choices=EXTRAPOLATION_ORDERS,
                         default=None, help="order of the input extrapolation to the step "
                                            f"midpoint, Jacobi only (default: "
                                            f"{DEFAULT_EXTRAPOLATION})")
@@ -143,6 +141,7 @@ def _progress(label: str, stop_time: float):
     """A progress bar over simulated time on a terminal; nothing when output is not one."""
     if not sys.stderr.isatty():
         return None, lambda: None
+    from tqdm import tqdm            # only here: importing it costs 50 ms of every run
     bar = tqdm(total=round(stop_time, 6), desc=label, unit="s", leave=False,
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
                           "[{elapsed}<{remaining}]")

@@ -13,6 +13,7 @@ This module ships inside every FMU (``resources/fmus/fmi_base.py``); it has no p
 from __future__ import annotations
 
 import math
+from operator import attrgetter
 from typing import Callable
 from xml.etree.ElementTree import Element, SubElement
 
@@ -80,6 +81,8 @@ class PhysicsSlave(Fmi2Slave):
         self._others: dict[int, tuple[type, str]] = {}  # Integer/String vr -> (type, attribute)
         self._failed: str | None = None
         self._initialized = False
+        self._getters: dict[tuple, attrgetter] = {}   # value references -> attribute getter
+        self._setters: dict[tuple, list[str]] = {}    # (initialised, *references) -> attributes
 
     # -- declaration -------------------------------------------------------------------------
     def real(self, name: str, causality: str, unit: str, description: str,
@@ -135,26 +138,41 @@ class PhysicsSlave(Fmi2Slave):
         """Recompute direct-feedthrough outputs after inputs were set (default: nothing)."""
 
     # -- value access: attribute look-ups without pythonfmu's per-variable closures ------------
-    # A bad value reference is logged as an error, never raised: an exception that reaches
-    # pythonfmu's C++ layer corrupts reference counts.
+    # A host calls with the same value references at every step: each list of them is resolved
+    # to attribute names once. A bad value reference is logged as an error, never raised: an
+    # exception that reaches pythonfmu's C++ layer corrupts reference counts.
     def get_real(self, vrs):
-        names = self._reals
-        try:
-            return [getattr(self, names[vr]) for vr in vrs]
-        except KeyError:
-            bad = [vr for vr in vrs if vr not in names]
-            self.log(f"{self.instance_name}: fmi2GetReal: value reference(s) {bad} are not Real "
-                     "variables of this FMU", Fmi2Status.error)
-            return [getattr(self, names[vr]) if vr in names else math.nan for vr in vrs]
+        key = tuple(vrs)
+        getter = self._getters.get(key)
+        if getter is None:
+            if not key:
+                return []
+            names = self._reals
+            if any(vr not in names for vr in key):
+                bad = [vr for vr in key if vr not in names]
+                self.log(f"{self.instance_name}: fmi2GetReal: value reference(s) {bad} are not "
+                         "Real variables of this FMU", Fmi2Status.error)
+                return [getattr(self, names[vr]) if vr in names else math.nan for vr in key]
+            getter = self._getters[key] = attrgetter(*(names[vr] for vr in key))
+        values = getter(self)
+        return list(values) if len(key) > 1 else [values]
 
     def set_real(self, vrs, values):
-        names = self._tunable if self._initialized else self._settable
-        for vr, value in zip(vrs, values):
-            name = names.get(vr)
-            if name is None:
-                self._refuse("fmi2SetReal", vr, vr in self._settable)
-                continue
-            setattr(self, name, value)
+        key = (self._initialized, *vrs)
+        names = self._setters.get(key)
+        if names is None:
+            allowed = self._tunable if self._initialized else self._settable
+            for vr in vrs:
+                if vr not in allowed:
+                    self._refuse("fmi2SetReal", vr, vr in self._settable)
+            names = [allowed.get(vr) for vr in vrs]
+            if None in names:        # set the valid ones, do not remember the call
+                self.__dict__.update((n, v) for n, v in zip(names, values) if n is not None)
+                names = None
+            else:
+                self._setters[key] = names
+        if names is not None:
+            self.__dict__.update(zip(names, values))
         if self._initialized and self._failed is None:
             self._guard("input update", self.on_inputs)
 
@@ -204,18 +222,21 @@ class PhysicsSlave(Fmi2Slave):
     def set_boolean(self, vrs, values):
         self._set_other("fmi2SetBoolean", bool, vrs, values)
 
-    def _guard(self, what: str, action: Callable[[], None]) -> bool:
+    def _guard(self, what: str, action: Callable[..., None], *args) -> bool:
+        """Run ``action(*args)``; log an error and refuse every later call if it fails.
+        ``what`` names the call in messages; '{0}' in it is replaced by ``args[0]``."""
         if self._failed is not None:
-            self.log(f"{self.instance_name}: {what} refused: the instance stopped after an "
-                     f"earlier error ({self._failed})", Fmi2Status.error)
+            self.log(f"{self.instance_name}: {what.format(*args)} refused: the instance "
+                     f"stopped after an earlier error ({self._failed})", Fmi2Status.error)
             return False
         try:
-            action()
+            action(*args)
             return True
         except (ModelError, ValueError, OSError) as exc:
             self._failed = str(exc)
         except Exception as exc:  # a bug: still reported, never raised into pythonfmu
-            self._failed = f"internal error in {what}: {type(exc).__name__}: {exc}"
+            self._failed = (f"internal error in {what.format(*args)}: {type(exc).__name__}: "
+                            f"{exc}")
         self.log(f"{self.instance_name}: {self._failed}", Fmi2Status.error)
         return False
 
@@ -230,8 +251,7 @@ class PhysicsSlave(Fmi2Slave):
             self.log(f"{self.instance_name}: doStep called before initialisation",
                      Fmi2Status.error)
             return False
-        return self._guard(f"step at t={current_time:.6g} s",
-                           lambda: self.step(current_time, step_size))
+        return self._guard("step at t={0:.6g} s", self.step, current_time, step_size)
 
     def warn(self, msg: str) -> None:
         """Log a warning through the FMI logger."""
