@@ -27,7 +27,9 @@ N_STATES = len(STATE_NAMES)
 BODY_OUTPUTS = ("roll", "roll_rate", "roll_accel", "pitch", "pitch_rate", "pitch_accel", "bounce",
                 "bounce_accel", "yaw_rate", "lateral_accel", "lateral_velocity", "rcf")
 WHEEL_OUTPUTS = ("strut_displacement", "strut_velocity", "Fz", "alpha", "kappa", "gamma", "Vx")
-OUTPUT_NAMES = BODY_OUTPUTS + tuple(f"{q}_{w}" for q in WHEEL_OUTPUTS for w in WHEELS)
+KINEMATIC_OUTPUT_NAMES = tuple(f"{q}_{w}" for q in WHEEL_OUTPUTS for w in WHEELS)
+"""Outputs of the state, the steering and the road only (:meth:`Vehicle9DOF.kinematic_outputs`)."""
+OUTPUT_NAMES = BODY_OUTPUTS + KINEMATIC_OUTPUT_NAMES
 """Order of the values returned by :meth:`Vehicle9DOF.output_values`."""
 
 # name: (low, high, low included, unit); high is always included.
@@ -330,16 +332,24 @@ class Vehicle9DOF:
 
     def output_values(self, x, inp: VehicleInputs) -> tuple[float, ...]:
         """All outputs in :data:`OUTPUT_NAMES` order; accelerations are evaluated at (x, inp)."""
+        return self.dynamic_outputs(x, inp) + self.kinematic_outputs(x, inp)
+
+    def dynamic_outputs(self, x, inp: VehicleInputs) -> tuple[float, ...]:
+        """The :data:`BODY_OUTPUTS` (body motion and accelerations, a_y, RCF): the outputs that
+        depend on the force inputs."""
         p = self.params
         xd = self.derivatives(x, inp)
         phi, zs, phidd = x[6], x[1], xd[15]
         ay = xd[9] + p.forward_speed * x[17]
         rcf = (p.gravity * (0.5 * (p.tf + p.tr) - p.hs * abs(phi))
                - abs(ay) * (p.hs + p.hra + zs) - p.Ixx * abs(phidd) / p.sprung_mass)
-        body = (phi, x[15], phidd, x[7], x[16], xd[16], zs, xd[10], x[17], ay, x[9], rcf)
+        return (phi, x[15], phidd, x[7], x[16], xd[16], zs, xd[10], x[17], ay, x[9], rcf)
+
+    def kinematic_outputs(self, x, inp: VehicleInputs) -> tuple[float, ...]:
+        """The :data:`KINEMATIC_OUTPUT_NAMES`: strut motion and tyre kinematics per wheel."""
         tk = self.tyre_kinematics(x, inp)
         disp, vel = self.strut_motion(x)
-        return body + disp + vel + tk.Fz + tk.alpha + tk.kappa + tk.gamma + tk.Vx
+        return disp + vel + tk.Fz + tk.alpha + tk.kappa + tk.gamma + tk.Vx
 
     def outputs(self, x, inp: VehicleInputs) -> dict[str, float]:
         """All outputs by name (see :data:`OUTPUT_NAMES`)."""

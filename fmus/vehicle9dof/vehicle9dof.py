@@ -3,7 +3,8 @@
 Inputs are held over a communication step; the 18 states are integrated with classical RK4 in
 substeps of at most ``max_substep``. The road velocity for the tyre damper is the backward
 difference of the ``road_z_<w>`` samples. Outputs that depend directly on inputs (tyre loads,
-slip angles, accelerations) are recomputed lazily on the first read after an input changed.
+slip angles, accelerations) are computed lazily on the first read after a step or an input
+change.
 """
 import math
 
@@ -11,8 +12,8 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from fmus.fmi_base import ModelError, PhysicsSlave
 from fmus.vehicle9dof.model import (
-    OUTPUT_NAMES, STATE_NAMES, WHEELS, Vehicle9DOF, VehicleInputs, VehicleParams, initial_state,
-    rk4_step, static_preloads,
+    BODY_OUTPUTS, KINEMATIC_OUTPUT_NAMES, STATE_NAMES, WHEELS, Vehicle9DOF, VehicleInputs,
+    VehicleParams, initial_state, rk4_step, static_preloads,
 )
 
 _PARAMETERS = (  # name, unit, description
@@ -94,7 +95,7 @@ class vehicle9dof(PhysicsSlave):
         for name, unit, desc in _PARAMETERS:
             self.real(name, "parameter", unit, desc, getattr(defaults, name))
         self.real("max_substep", "parameter", "s",
-                  "Largest RK4 step inside one communication step", 1e-3)
+                  "Largest RK4 step inside one communication step", 2e-3)
         self.real("steering_wheel_angle", "input", "rad", "Handwheel angle (positive = left)", 0.0)
         self._input_names = ["steering_wheel_angle"]
         for q, unit, desc in _INPUTS:
@@ -128,13 +129,22 @@ class vehicle9dof(PhysicsSlave):
             return (0.0,) * 4
         return tuple((z - z0) / elapsed for z, z0 in zip(road_z, self._road_prev))
 
-    def _write_outputs(self, inp: VehicleInputs):
-        self.__dict__.update(zip(OUTPUT_NAMES, self.model.output_values(self.x, inp)))
-        self._stale = False
-
     def _refresh(self):
+        """Outputs for the current state and inputs; the kinematic ones only when the state,
+        the steering or the road changed since they were last computed (a host that sets the
+        tyre forces and reads again gets new accelerations for the price of one derivative)."""
         values = self._read_inputs()
-        self._write_outputs(self._inputs(values, self._road_rate(values[1:5])))
+        if self._held is not None and values == self._held[0]:
+            inp = self._held[1]          # inputs not set since the step: the step's, held
+        else:
+            inp = self._inputs(values, self._road_rate(values[1:5]))
+        key = (self._steps, *values[:5])
+        if key != self._kinematic_key:
+            self.__dict__.update(zip(KINEMATIC_OUTPUT_NAMES,
+                                     self.model.kinematic_outputs(self.x, inp)))
+            self._kinematic_key = key
+        self.__dict__.update(zip(BODY_OUTPUTS, self.model.dynamic_outputs(self.x, inp)))
+        self._stale = False
 
     # -- FMI life cycle --------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time, tolerance):
@@ -150,6 +160,9 @@ class vehicle9dof(PhysicsSlave):
         preloads = static_preloads(params, values[5:9], values[1:5])
         self.model = Vehicle9DOF(params, preloads)
         self.x = initial_state()
+        self._steps = 0                 # steps taken: the state's version for _refresh
+        self._kinematic_key = None
+        self._held = None               # (input values, inputs incl. road rate) of the last step
         self._road_prev = tuple(values[1:5])
         self._road_time = self._time
         self._refresh()
@@ -172,9 +185,11 @@ class vehicle9dof(PhysicsSlave):
         x = rk4_step(self.model, self.x, inp, dt, substeps)
         self._check_state(x, t + dt)
         self.x = x
+        self._steps += 1
+        self._held = (values, inp)
         self._road_prev, self._road_time = road_z, t
         self._time = t + dt
-        self._write_outputs(inp)
+        self._stale = True              # outputs are computed when read (inputs come first)
 
     def _check_state(self, x, t):
         if math.isfinite(sum(x)) and all(abs(x[i]) <= lim for i, _, lim in _LIMITS):
