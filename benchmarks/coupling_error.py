@@ -1,6 +1,6 @@
 """Coupling error of the co-simulation against the monolithic reference (docs/cosimulation.md).
 
-    python benchmarks/coupling_error.py            # every case, about 4 minutes
+    python benchmarks/coupling_error.py            # every case, about 8 minutes
     python benchmarks/coupling_error.py fishhook his
 
 For each scenario and suspension: the largest roll-angle difference over the run relative to the
@@ -8,22 +8,40 @@ peak roll ("history"), and the relative errors of peak roll angle, peak lateral 
 minimum RCF (fishhook), for each communication step and coupling scheme. A run that diverges or
 trips an FMU limit is reported as unstable.
 """
+import dataclasses
 import sys
 
 import numpy as np
 
+import cosim.run
 from cosim.master import Result, SimulationError
 from cosim.reference import compare, reference_run
 from cosim.run import run_scenario
 from cosim.scenarios import bump, fishhook
+from cosim.system import vehicle_system
 
-STEPS = (0.5e-3, 1e-3, 1.5e-3, 2e-3)
-SCHEMES = (("jacobi", 0), ("jacobi", 1), ("jacobi", 2), ("gauss-seidel", 0))
+STEPS = (1e-3, 1.5e-3, 1.75e-3, 2e-3, 2.25e-3, 2.5e-3)
+# (label, algorithm, extrapolation order, strut force coupling)
+SCHEMES = (("jacobi 0", "jacobi", 0, "interpolate"), ("jacobi 1", "jacobi", 1, "interpolate"),
+           ("jacobi 2", "jacobi", 2, "interpolate"),
+           ("jacobi 1, force held", "jacobi", 1, "hold"),
+           ("gauss-seidel", "gauss-seidel", 0, "interpolate"))
 METRICS = ("peak_roll_angle", "peak_lateral_accel", "min_rcf")
+REFERENCE_SAMPLES = 0.25e-3  # s: every communication point of every step above is a sample
+
+
+def strut_force_coupling(coupling: str):
+    """The standard system with the strut force connections coupled as ``coupling``."""
+    def system(*args, **kwargs):
+        s = vehicle_system(*args, **kwargs)
+        s.connections = [dataclasses.replace(c, coupling=coupling)
+                         if c.output.startswith("strut_force") else c for c in s.connections]
+        return s
+    return system
 
 
 def on_samples_of(result: Result, ref: Result) -> tuple[Result, Result]:
-    """Both results on the communication points they share (reference sampled every 1 ms)."""
+    """Both results on the communication points they share."""
     idx = np.round(result.time / (ref.time[1] - ref.time[0])).astype(int)
     ok = (np.abs(result.time - ref.time[np.minimum(idx, len(ref.time) - 1)]) < 1e-9) & \
          (idx < len(ref.time))
@@ -40,17 +58,19 @@ def main(argv):
         scenario = {"fishhook": fishhook, "bump": bump}[name]()
         metrics = [m for m in scenario.metrics if m.name in METRICS]
         for suspension in suspensions:
-            ref = reference_run(scenario, suspension)
+            ref = reference_run(scenario, suspension, sample_step=REFERENCE_SAMPLES)
             for step in STEPS:
-                for algorithm, order in SCHEMES:
-                    scheme = f"{algorithm} {order}" if algorithm == "jacobi" else algorithm
-                    row = f"| {name} | {suspension} | {step * 1e3:g} ms | {scheme} |"
+                for label, algorithm, order, coupling in SCHEMES:
+                    row = f"| {name} | {suspension} | {step * 1e3:g} ms | {label} |"
+                    cosim.run.vehicle_system = strut_force_coupling(coupling)
                     try:
                         result, _ = run_scenario(scenario, suspension, step=step,
                                                  algorithm=algorithm, extrapolation=order)
                     except SimulationError:
                         print(row + " unstable | | | |", flush=True)
                         continue
+                    finally:
+                        cosim.run.vehicle_system = vehicle_system
                     cs, rs = on_samples_of(result, ref)
                     c = compare(cs, rs, ["vehicle.roll"], metrics)
                     history = c["columns"]["vehicle.roll"]["max_rel"]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from cosim.master import ALGORITHMS, EXTRAPOLATION
+from cosim.master import ALGORITHMS, EXTRAPOLATION_ORDERS
 from cosim.run import DEFAULT_ALGORITHM, DEFAULT_EXTRAPOLATION, DEFAULT_STEP
 from cosim.scenarios import SCENARIO_TYPES
 
@@ -74,7 +74,7 @@ def load(path: Path, fmus: dict[str, Path]) -> Config:
                 raise ValueError(f"{path}: [master] algorithm = {value!r} must be one of "
                                  f"{', '.join(ALGORITHMS)}")
         elif key == "extrapolation":
-            if value not in EXTRAPOLATION or isinstance(value, bool):
+            if value not in EXTRAPOLATION_ORDERS or isinstance(value, bool):
                 raise ValueError(f"{path}: [master] extrapolation = {value!r} must be 0, 1 or 2")
         else:
             value = _number(path, "master", key, value)

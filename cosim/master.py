@@ -7,8 +7,10 @@ exchange order, each after its inputs were set from the bus, so direct feed-thro
 slip angle -> tyre force is resolved in one pass), recorded, and then the instances step:
 
 - ``jacobi``: every instance steps from t to t + h with its inputs held at their values at t,
-  or (``extrapolation`` 1 or 2) at the linear or quadratic extrapolation of the last
-  communication points to the step's midpoint t + h/2;
+  or (``extrapolation`` 1 or 2) at their value at the step's midpoint t + h/2: extrapolated
+  (linearly or quadratically) from the last communication points, or, for connections marked
+  ``interpolate``, interpolated between the source's outputs at t and t + h: those sources
+  (the *leaders*) step first;
 - ``gauss-seidel``: instances step one after the other in the system's component order, each
   with the inputs the bus holds at that moment, so later ones see the earlier ones' outputs
   at t + h.
@@ -167,16 +169,29 @@ class Bus:
                 raise SimulationError(f"connection from {key}: no such output")
             incoming.setdefault(conn.target, []).append(conn)
         self._writes: dict[str, tuple] = {}
-        self._extrapolated: list[str] = []           # targets with an extrapolated input
+        self._extrapolated: list[str] = []           # targets set before any instance steps
+        self._interpolated: list[str] = []           # targets set after the leaders stepped
+        leaders = set()
         for target, conns in incoming.items():
             buffer = np.zeros(len(conns))
             gather = np.array([index[f"{c.source}.{c.output}"] for c in conns])
-            hold = np.array([not c.extrapolate for c in conns])
+            hold = np.array([c.coupling == "hold" for c in conns])
+            interp = np.array([c.coupling == "interpolate" for c in conns])
             self._writes[target] = (instances[target],
                                     instances[target].vr([c.input for c in conns]),
-                                    gather, buffer, _pointer(buffer), hold)
-            if not hold.all():
+                                    gather, buffer, _pointer(buffer), hold, gather[interp], interp)
+            if interp.any():
+                self._interpolated.append(target)
+                leaders.update(c.source for c in conns if c.coupling == "interpolate")
+            elif not hold.all():
                 self._extrapolated.append(target)
+        for name in leaders.intersection(self._interpolated):
+            raise SimulationError(f"{name} has interpolated inputs and is the source of "
+                                  "interpolated ones: no instance can step first")
+        # Jacobi stepping order: the sources of interpolated connections first
+        names = [c.name for c in system.components]
+        self.leaders = [instances[n] for n in names if n in leaders]
+        self.followers = [instances[n] for n in names if n not in leaders]
         self.history = np.zeros((3, len(self.row)))   # consistent rows at t, t - h, t - 2h
         self.order = [n for n in system.exchange_order()]
         position = {n: k for k, n in enumerate(self.order)}
@@ -201,8 +216,8 @@ class Bus:
     def write(self, name: str) -> None:
         """Set the inputs of ``name`` from the bus."""
         if name in self._writes:
-            inst, vrs, gather, buffer, ptr, _ = self._writes[name]
-            np.take(self.row, gather, out=buffer)
+            inst, vrs, gather, buffer, ptr = self._writes[name][:5]
+            self.row.take(gather, out=buffer)
             inst.set(vrs, ptr)
 
     def remember(self, first: bool = False) -> None:
@@ -216,12 +231,26 @@ class Bus:
 
     def write_extrapolated(self, coefficients: np.ndarray) -> None:
         """Set every input to the polynomial extrapolation of its history to the step's
-        midpoint (inputs marked hold keep their value at the step start)."""
+        midpoint (inputs marked hold keep their value at the step start). Targets with
+        interpolated inputs are only filled in here and set by :meth:`write_interpolated`."""
         mid = coefficients @ self.history
-        for target in self._extrapolated:
-            inst, vrs, gather, buffer, ptr, hold = self._writes[target]
-            np.take(mid, gather, out=buffer)
-            buffer[hold] = self.row[gather[hold]]
+        row = self.row
+        for target in self._extrapolated + self._interpolated:
+            inst, vrs, gather, buffer, ptr, hold = self._writes[target][:6]
+            mid.take(gather, out=buffer)
+            buffer[hold] = row[gather[hold]]
+            if target in self._extrapolated:
+                inst.set(vrs, ptr)
+
+    def write_interpolated(self, weights: tuple[float, np.ndarray]) -> None:
+        """After the leaders stepped: read their outputs at t + h and set the interpolated
+        inputs to ``new * u(t + h) + old @ [u(t), u(t - h), u(t - 2h)]`` (the step midpoint)."""
+        new, old = weights
+        for inst in self.leaders:
+            self.read(inst.name)
+        for target in self._interpolated:
+            inst, vrs, _, buffer, ptr, _, source, interp = self._writes[target][:8]
+            buffer[interp] = new * self.row[source] + old @ self.history[:, source]
             inst.set(vrs, ptr)
 
     def exchange(self) -> None:
@@ -248,7 +277,7 @@ class Recorder:
 
     def sample(self, t: float) -> None:
         row = self.bus.row
-        if not np.isfinite(row).all():
+        if not math.isfinite(row.sum()) and not np.isfinite(row).all():   # cheap test first
             bad = [self.bus.columns[i] for i in np.flatnonzero(~np.isfinite(row))]
             raise SimulationError(f"the run diverged at t = {t:.4f} s: {', '.join(bad[:5])} "
                                   "is not finite")
@@ -277,16 +306,53 @@ class Result:
 
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
-# Lagrange weights of u(t), u(t - h), u(t - 2h) for u(t + h/2): zero, first, second order.
-EXTRAPOLATION = {0: np.array([1.0, 0.0, 0.0]), 1: np.array([1.5, -0.5, 0.0]),
-                 2: np.array([1.875, -1.25, 0.375])}
+EXTRAPOLATION_ORDERS = (0, 1, 2)
+
+
+def lagrange_weights(nodes, point: float) -> np.ndarray:
+    """Weights w with p(point) = sum(w * p(nodes)) for every polynomial p of degree
+    len(nodes) - 1 (extrapolation or interpolation on the communication points)."""
+    nodes = np.asarray(nodes, dtype=float)
+    weights = np.ones(len(nodes))
+    for j, xj in enumerate(nodes):
+        for m, xm in enumerate(nodes):
+            if m != j:
+                weights[j] *= (point - xm) / (xj - xm)
+    return weights
+
+
+def midpoint_weights(order: int, ratio: float = 1.0) -> tuple[np.ndarray, tuple]:
+    """Weights for the midpoint of a step of ``ratio`` times the regular step h, in units of h:
+    of u(t), u(t - h), u(t - 2h) to extrapolate (order 0, 1, 2: for the regular step 1; 1.5,
+    -0.5; 1.875, -1.25, 0.375), and (weight of u(t + ratio*h), weights of the history) to
+    interpolate (order 1: 0.5 and 0.5; order 2: 0.375 and 0.75, -0.125 for the regular step)."""
+    mid = 0.5 * ratio
+    extrapolate = np.zeros(3)
+    extrapolate[:order + 1] = lagrange_weights([0.0, -1.0, -2.0][:order + 1], mid)
+    interpolate = np.zeros(3)
+    if order:
+        w = lagrange_weights([ratio, 0.0, -1.0][:order + 1], mid)
+        interpolate[:order] = w[1:]
+        return extrapolate, (w[0], interpolate)
+    return extrapolate, (0.0, interpolate)
+
+
+def communication_points(stop_time: float, step: float) -> np.ndarray:
+    """0, h, 2h, ... up to ``stop_time``, which is always the last point (the last step is
+    shorter when h does not divide the stop time)."""
+    times = np.arange(math.floor(stop_time / step + 1e-9) + 1) * step
+    if stop_time - times[-1] > 1e-9 * step:
+        return np.append(times, stop_time)
+    times[-1] = stop_time            # the rounding of n*h
+    return times
 
 
 def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: float,
              progress: Callable[[float], None] | None = None,
              log: list[LogRecord] | None = None, algorithm: str = "jacobi",
              extrapolation: int = 0) -> tuple[Result, list[LogRecord]]:
-    """Run ``system`` from 0 to ``stop_time`` (rounded up to whole steps) with step ``step``.
+    """Run ``system`` from 0 to ``stop_time`` with communication step ``step`` (the last step
+    is shorter when ``step`` does not divide ``stop_time``).
 
     ``fmus`` maps FMU names to built ``.fmu`` files. Returns the recorded outputs and the log
     (warnings included; pass ``log`` to keep it when the run fails). Raises
@@ -294,7 +360,7 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
     """
     if algorithm not in ALGORITHMS:
         raise SimulationError(f"algorithm = {algorithm!r} is not one of {', '.join(ALGORITHMS)}")
-    if extrapolation not in EXTRAPOLATION:
+    if extrapolation not in EXTRAPOLATION_ORDERS:
         raise SimulationError(f"extrapolation = {extrapolation!r} is not one of 0, 1, 2")
     if extrapolation and algorithm != "jacobi":
         raise SimulationError("input extrapolation is available with Jacobi coupling only")
@@ -302,35 +368,42 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
         raise SimulationError(f"communication step = {step!r} s must be positive")
     if not (stop_time > 0 and math.isfinite(stop_time)):
         raise SimulationError(f"stop time = {stop_time!r} s must be positive")
-    n_steps = max(1, math.ceil(stop_time / step - 1e-9))
+    times = communication_points(stop_time, step)
     log = [] if log is None else log
     instances: dict[str, FmuInstance] = {}
     try:
         instantiate(system, fmus, log, instances)
         bus = Bus(system, instances)
         _initialise(system, instances, bus, stop_time)
-        recorder = Recorder(bus, n_steps + 1)
+        recorder = Recorder(bus, len(times))
         steppers = [instances[c.name] for c in system.components]
-        weights = EXTRAPOLATION[extrapolation]
-        for k in range(n_steps):
-            t = k * step
+        extrapolate, interpolate = midpoint_weights(extrapolation)
+        for k, (t, t_next) in enumerate(zip(times[:-1].tolist(), times[1:].tolist())):
+            h = t_next - t
             bus.exchange()
             recorder.sample(t)
-            if extrapolation:
+            if algorithm == "jacobi" and extrapolation:
+                if k == len(times) - 2 and abs(h - step) > 1e-9 * step:   # shorter last step
+                    extrapolate, interpolate = midpoint_weights(extrapolation, h / step)
                 bus.remember(first=k == 0)
-                bus.write_extrapolated(weights)
-            if algorithm == "jacobi":
+                bus.write_extrapolated(extrapolate)
+                for inst in bus.leaders:
+                    inst.do_step(t, h)
+                bus.write_interpolated(interpolate)
+                for inst in bus.followers:
+                    inst.do_step(t, h)
+            elif algorithm == "jacobi":
                 for inst in steppers:
-                    inst.do_step(t, step)
+                    inst.do_step(t, h)
             else:
                 for inst in steppers:
                     bus.write(inst.name)
-                    inst.do_step(t, step)
+                    inst.do_step(t, h)
                     bus.read(inst.name)
             if progress is not None:
-                progress((k + 1) * step)
+                progress(t_next)
         bus.exchange()
-        recorder.sample(n_steps * step)
+        recorder.sample(stop_time)
         return recorder.result(), log
     finally:
         for inst in instances.values():

@@ -16,7 +16,7 @@ from dataclasses import fields
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from cosim.master import Result
+from cosim.master import Result, communication_points
 from fmus.conventional_damper.model import DamperParams
 from fmus.conventional_damper.model import strut_forces as damper_forces
 from fmus.his_hydraulics import model as his
@@ -258,7 +258,8 @@ def reference_run(scenario, suspension: str, vehicle: dict | None = None,
                   tyre: dict | None = None, suspension_parameters: dict | None = None,
                   sample_step: float = 1e-3) -> Result:
     """Solve ``scenario`` on the car with ``suspension`` ('his' or 'conventional') and sample
-    every output at 0, h, 2h, ... (as the co-simulation at step h), with its column names.
+    every output at the co-simulation's communication points for step h (0, h, 2h, ... and the
+    stop time), with its column names.
 
     ``vehicle``, ``tyre`` (``tir_file``) and ``suspension_parameters`` are FMU parameter values,
     as for :func:`cosim.run.run_scenario`; the scenario's vehicle settings take precedence."""
@@ -269,9 +270,8 @@ def reference_run(scenario, suspension: str, vehicle: dict | None = None,
         raise ValueError(f"stop_time = {stop!r} s must be a positive number")
     car = Car(suspension, scenario.manoeuvre,
               {**(vehicle or {}), **scenario.vehicle_parameters()}, tyre, suspension_parameters)
-    n_steps = max(1, math.ceil(stop / sample_step - 1e-9))
-    times = np.arange(n_steps + 1) * sample_step
-    states = np.empty((n_steps + 1, car.n))
+    times = communication_points(stop, sample_step)
+    states = np.empty((len(times), car.n))
     for t0, t1, sol in _solve(car, times[-1]):
         mask = (times >= t0) & (times <= t1)
         states[mask] = sol(times[mask]).T

@@ -28,7 +28,7 @@ from typing import Callable
 
 from cosim import config as configuration
 from cosim.build import DEFAULT_BUILD_DIR, build_all, source_hash
-from cosim.master import ALGORITHMS, EXTRAPOLATION
+from cosim.master import ALGORITHMS, EXTRAPOLATION_ORDERS
 from cosim.results import atomic_write, metrics
 from cosim.run import run_scenario
 from cosim.scenarios import SCENARIO_TYPES, Metric
@@ -40,7 +40,7 @@ REFERENCES = {"his_baseline": "his", "conventional": "conventional"}
 FIXED_COLUMNS = ("run", "suspension", "status", "error", "wall_time", "worker")
 _FILE_PARAMETERS = ("tyre.tir_file", "hydraulics.network_file")  # made absolute when they exist
 _NOT_FOR = {"his": "damper", "conventional": "hydraulics"}         # section a car ignores
-_MASTER_CHOICES = {"algorithm": ALGORITHMS, "extrapolation": tuple(EXTRAPOLATION)}
+_MASTER_CHOICES = {"algorithm": ALGORITHMS, "extrapolation": EXTRAPOLATION_ORDERS}
 RESULTS, SPEC, SUMMARY, PLOT = "results.csv", "study.json", "summary.json", "pareto.png"
 # Dask settings of the embedded cluster's workers, each worth 5-10 % of a run's time: no
 # sampling profiler, and glibc keeping freed memory (Dask's default trims the heap above 64 KiB,

@@ -21,16 +21,32 @@ class Component:
     parameters: dict[str, float | int | str] = field(default_factory=dict)
 
 
+COUPLINGS = ("extrapolate", "hold", "interpolate")
+
+
 @dataclass(frozen=True)
 class Connection:
-    """``source.output -> target.input``; ``extrapolate`` False keeps the value at the step start
-    even when the master extrapolates (a displacement its consumer moves with the velocity)."""
+    """``source.output -> target.input`` and how the value is held over a Jacobi step when the
+    master extrapolates (docs/cosimulation.md):
+
+    - ``extrapolate``: extrapolated from the last communication points to the step midpoint;
+    - ``hold``: the value at the step start (a displacement its consumer moves with the
+      velocity, the inputs of an algebraic FMU);
+    - ``interpolate``: the source steps first and the target gets the value at the step midpoint
+      interpolated between the source's outputs at t and t + h (the stiff strut loop).
+    """
 
     source: str
     output: str
     target: str
     input: str
-    extrapolate: bool = True
+    coupling: str = "extrapolate"
+
+    def __post_init__(self):
+        if self.coupling not in COUPLINGS:
+            raise ValueError(f"connection {self.source}.{self.output} -> {self.target}."
+                             f"{self.input}: coupling = {self.coupling!r} is not one of "
+                             f"{', '.join(COUPLINGS)}")
 
 
 @dataclass
@@ -73,18 +89,18 @@ def vehicle_system(suspension: str, vehicle: dict | None = None, tyre: dict | No
     ]
     c = Connection
     connections = [c("manoeuvre", "steering_wheel_angle", "vehicle", "steering_wheel_angle"),
-                   c("vehicle", "roll_rate", "manoeuvre", "roll_rate", extrapolate=False)]
+                   c("vehicle", "roll_rate", "manoeuvre", "roll_rate", coupling="hold")]
     for w in WHEELS:
         tyre_name = f"tyre_{w}"
         connections += [
             c("manoeuvre", f"road_z_{w}", "vehicle", f"road_z_{w}"),
             c("vehicle", f"strut_displacement_{w}", "suspension", f"strut_displacement_{w}",
-              extrapolate=False),
+              coupling="hold"),
             c("vehicle", f"strut_velocity_{w}", "suspension", f"strut_velocity_{w}"),
             c("suspension", f"strut_force_{w}", "vehicle", f"strut_force_{w}",
-              extrapolate=False),
+              coupling="interpolate"),
             # the tyre is algebraic: its inputs only matter at communication points
-            *(c("vehicle", f"{v}_{w}", tyre_name, v, extrapolate=False)
+            *(c("vehicle", f"{v}_{w}", tyre_name, v, coupling="hold")
               for v in ("Fz", "kappa", "alpha", "gamma", "Vx")),
             *(c(tyre_name, v, "vehicle", f"{v}_{w}") for v in ("Fx", "Fy", "Mz")),
         ]

@@ -16,7 +16,7 @@ from cosim.scenarios import SCENARIO_TYPES
 from cosim.ssp import NS, export_ssp
 from cosim.system import vehicle_system
 
-STEP = 1e-3
+STEP = 1e-3      # s: the comparison with libcosim's one-step lag is made at a 1 ms step
 DURATION = 4.0   # s of the fishhook: both steering ramps and the peaks of roll and a_y
 COLUMNS = ("roll", "lateral_accel")
 SUSPENSIONS = ("conventional", "his")
@@ -106,7 +106,8 @@ def runs(built, fmu_dir, tmp_path_factory):
     started = {}
     for suspension in SUSPENSIONS:
         scenario, _ = fishhook_system(suspension)
-        ssp = export_ssp(suspension, tmp / f"fishhook_{suspension}.ssp", build_dir=fmu_dir)
+        ssp = export_ssp(suspension, tmp / f"fishhook_{suspension}.ssp", build_dir=fmu_dir,
+                         step=STEP)
         n = round(DURATION / STEP)
         out = tmp / f"{suspension}.npz"
         started[suspension] = (ssp, n, out, subprocess.Popen(

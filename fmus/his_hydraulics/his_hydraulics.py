@@ -64,7 +64,7 @@ class his_hydraulics(PhysicsSlave):
         self.string("valve_characteristic", "Cylinder valves: 'linear' (paper, Eq. 8) or "
                     "'nonlinear' (orifice + blow-off, compression/rebound)", d.valve_characteristic)
         self.real("max_internal_step", "parameter", "s", "Largest internal ROS2 step (a "
-                  "communication step is split into equal steps no longer than this)", 1e-3)
+                  "communication step is split into equal steps no longer than this)", 2e-3)
         for w in WHEELS:
             self.real(f"strut_displacement_{w}", "input", "m",
                       f"Strut compression at {w} (positive when wheel and body approach)", 0.0)
@@ -160,8 +160,7 @@ class his_hydraulics(PhysicsSlave):
         else:
             values = (self._out_matrix @ p).tolist()
         values += (net.Vp - self.stepper.y[net.NL:net.N]).tolist()
-        for name, value in zip(self._names, values):
-            setattr(self, name, value)
+        self.__dict__.update(zip(self._names, values))
         self.cavitation = 1.0 if self.stepper.cavitated.any() else 0.0
 
     def on_inputs(self):

@@ -1,0 +1,122 @@
+"""The master's coupling arithmetic and its interpolated connections, on the built FMUs."""
+import numpy as np
+import pytest
+
+from cosim.master import (Bus, SimulationError, _initialise, communication_points, instantiate,
+                          lagrange_weights, midpoint_weights, simulate)
+from cosim.scenarios import sine_with_dwell
+from cosim.system import Component, Connection, System
+
+
+@pytest.mark.parametrize("order", [0, 1, 2])
+@pytest.mark.parametrize("ratio", [1.0, 0.3])
+def test_midpoint_weights_are_exact_for_polynomials_of_their_order(order, ratio):
+    """Extrapolation from t, t - h, t - 2h and interpolation between t + ratio*h and the
+    history hit p(t + ratio*h/2) exactly for any polynomial p of degree <= order."""
+    extrapolate, (new, old) = midpoint_weights(order, ratio)
+    rng = np.random.default_rng(order)
+    for _ in range(3):
+        p = np.polynomial.Polynomial(rng.normal(size=order + 1))
+        history = p(np.array([0.0, -1.0, -2.0]))
+        assert extrapolate @ history == pytest.approx(p(0.5 * ratio), abs=1e-12)
+        if order:
+            assert new * p(ratio) + old @ history == pytest.approx(p(0.5 * ratio), abs=1e-12)
+    if ratio == 1.0:
+        assert extrapolate[:order + 1] == pytest.approx([[1.0], [1.5, -0.5],
+                                                         [1.875, -1.25, 0.375]][order])
+    assert lagrange_weights([0.0, 1.0], 0.5) == pytest.approx([0.5, 0.5])
+
+
+def test_communication_points_end_at_the_stop_time():
+    regular = communication_points(7.0, 1.75e-3)
+    assert len(regular) == 4001 and regular[-1] == 7.0
+    assert np.diff(regular) == pytest.approx(1.75e-3)
+    short = communication_points(2.2, 1.75e-3)
+    assert short[-1] == 2.2 and np.diff(short)[:-1] == pytest.approx(1.75e-3)
+    assert 0.0 < short[-1] - short[-2] < 1.75e-3
+    assert communication_points(1e-4, 1e-3).tolist() == [0.0, 1e-4]
+
+
+def test_run_ends_at_the_stop_time_with_a_shorter_last_step(built):
+    system = System([Component("manoeuvre", "manoeuvre",
+                               sine_with_dwell(start_time=0.0).manoeuvre_parameters())], [])
+    result, _ = simulate(system, built, 0.1, 0.03, extrapolation=1)
+    assert result.time.tolist() == pytest.approx([0.0, 0.03, 0.06, 0.09, 0.1])
+    # the manoeuvre's own signal at the last, shorter step's end
+    full, _ = simulate(system, built, 0.1, 0.01)
+    assert result["manoeuvre.steering_wheel_angle"][-1] == pytest.approx(
+        full["manoeuvre.steering_wheel_angle"][-1], rel=1e-12)
+
+
+def _signal_into_damper(built, coupling):
+    """The manoeuvre's handwheel angle drives the damper's strut velocity at fl."""
+    scenario = sine_with_dwell(start_time=0.0)
+    system = System(
+        [Component("manoeuvre", "manoeuvre", scenario.manoeuvre_parameters()),
+         Component("damper", "conventional_damper", {"damping_front": 1.0})],
+        [Connection("manoeuvre", "steering_wheel_angle", "damper", "strut_velocity_fl",
+                    coupling=coupling)])
+    log, instances = [], {}
+    instantiate(system, built, log, instances)
+    bus = Bus(system, instances)
+    _initialise(system, instances, bus, 1.0)
+    return system, instances, bus
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_interpolated_input_is_the_sources_midpoint_value(built, order):
+    """The source of an interpolated connection steps first; the target's input during its
+    step is interpolated between the source's outputs at t and t + h (read back here through
+    the damper, whose force is 1 N s/m times that input)."""
+    system, instances, bus = _signal_into_damper(built, "interpolate")
+    try:
+        assert [i.name for i in bus.leaders] == ["manoeuvre"]
+        assert [i.name for i in bus.followers] == ["damper"]
+        h = 0.01
+        extrapolate, interpolate = midpoint_weights(order)
+        angle = bus.columns.index("manoeuvre.steering_wheel_angle")
+        force = bus.columns.index("damper.strut_force_fl")
+        samples = []
+        for k in range(60):
+            t = k * h
+            bus.exchange()
+            assert bus.row[force] == pytest.approx(bus.row[angle], abs=1e-15)  # consistent
+            bus.remember(first=k == 0)
+            bus.write_extrapolated(extrapolate)
+            bus.leaders[0].do_step(t, h)
+            bus.write_interpolated(interpolate)
+            bus.read("damper")           # the input the damper steps with, as a force
+            samples.append((bus.history[:, angle].copy(), bus.row[angle], bus.row[force]))
+            bus.followers[0].do_step(t, h)
+        moved = 0
+        for k, (history, new, used) in enumerate(samples):
+            if k >= order:
+                expected = interpolate[0] * new + interpolate[1] @ history
+                assert used == pytest.approx(expected, abs=1e-12)
+                moved += abs(used - history[0]) > 1e-6
+        assert moved > 40                # the signal really changes over the steps
+    finally:
+        for inst in instances.values():
+            inst.free()
+
+
+def test_interpolated_connections_cannot_form_a_loop(built):
+    system = System(
+        [Component("suspension", "conventional_damper"), Component("vehicle", "vehicle9dof")],
+        [Connection("suspension", "strut_force_fl", "vehicle", "strut_force_fl",
+                    coupling="interpolate"),
+         Connection("vehicle", "strut_velocity_fl", "suspension", "strut_velocity_fl",
+                    coupling="interpolate")])
+    log, instances = [], {}
+    try:
+        instantiate(system, built, log, instances)
+        with pytest.raises(SimulationError, match="no instance can step first"):
+            Bus(system, instances)
+    finally:
+        for inst in instances.values():
+            inst.free()
+
+
+def test_unknown_coupling_is_rejected():
+    with pytest.raises(ValueError, match="coupling = 'average' is not one of"):
+        Connection("a", "x", "b", "y", coupling="average")
