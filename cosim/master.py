@@ -32,6 +32,7 @@ from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
+from cosim.monitor import coupling_oscillation
 from cosim.system import System
 
 _OK_OR_WARNING = 1
@@ -355,7 +356,8 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
     is shorter when ``step`` does not divide ``stop_time``).
 
     ``fmus`` maps FMU names to built ``.fmu`` files. Returns the recorded outputs and the log
-    (warnings included; pass ``log`` to keep it when the run fails). Raises
+    (warnings included, also the coupling monitor's when the coupling oscillated:
+    :mod:`cosim.monitor`; pass ``log`` to keep it when the run fails). Raises
     :class:`SimulationError` on any failure, after freeing every instance.
     """
     if algorithm not in ALGORITHMS:
@@ -404,7 +406,13 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
                 progress(t_next)
         bus.exchange()
         recorder.sample(stop_time)
-        return recorder.result(), log
+        result = recorder.result()
+        coupled = sorted({f"{c.source}.{c.output}" for c in system.connections})
+        oscillation = coupling_oscillation(
+            result.time, result.data[:, [result.columns.index(c) for c in coupled]], coupled)
+        if oscillation is not None:
+            log.append(LogRecord("master", "warning", oscillation.message()))
+        return result, log
     finally:
         for inst in instances.values():
             inst.free()

@@ -443,8 +443,8 @@ def _host() -> str:
 def run_point(run: Run, study: Study, build_dir: Path = DEFAULT_BUILD_DIR) -> dict:
     """Simulate ``run`` on every scenario of the study (:func:`cosim.run.run_scenario`, FMUs
     from ``build_dir``) and return its table row. A scenario that fails (FMU error, bad
-    parameter, divergence) leaves its metrics empty and its message in ``error``; the other
-    scenarios still run."""
+    parameter, divergence, a coupling the monitor found oscillating) leaves its metrics empty
+    and its message in ``error``; the other scenarios still run."""
     started = time.perf_counter()
     sections: dict[str, dict] = {}
     for address, value in study.settings(run).items():
@@ -456,12 +456,16 @@ def run_point(run: Run, study: Study, build_dir: Path = DEFAULT_BUILD_DIR) -> di
     for name in study.scenarios:
         try:
             scenario = SCENARIO_TYPES[name].build(**sections.get(f"scenario.{name}", {}))
-            result, _ = run_scenario(
+            result, log = run_scenario(
                 scenario, run.suspension, **sections.get("master", {}),
                 tyre=sections.get("tyre"), vehicle=sections.get("vehicle"),
                 suspension_parameters=sections.get(
                     "hydraulics" if run.suspension == "his" else "damper"),
                 build_dir=build_dir)
+            unreliable = [r.message for r in log if r.instance == "master"]
+            if unreliable:           # the coupling monitor: no metrics from such a run
+                errors.append(f"{name}: {unreliable[0]}")
+                continue
             values.update({f"{name}.{k}": v for k, v in metrics(result, scenario).items()})
         except Exception as exc:  # recorded in the table; the study goes on
             errors.append(f"{name}: {' '.join(str(exc).split()) or type(exc).__name__}")

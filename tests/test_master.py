@@ -1,11 +1,13 @@
-"""The master's coupling arithmetic and its interpolated connections, on the built FMUs."""
+"""The master's coupling arithmetic, its interpolated connections and the coupling monitor."""
 import numpy as np
 import pytest
 
 from cosim.master import (Bus, SimulationError, _initialise, communication_points, instantiate,
                           lagrange_weights, midpoint_weights, simulate)
-from cosim.scenarios import sine_with_dwell
-from cosim.system import Component, Connection, System
+from cosim.monitor import coupling_oscillation
+from cosim.run import DEFAULT_STEP
+from cosim.scenarios import fishhook, sine_with_dwell
+from cosim.system import Component, Connection, System, vehicle_system
 
 
 @pytest.mark.parametrize("order", [0, 1, 2])
@@ -120,3 +122,33 @@ def test_interpolated_connections_cannot_form_a_loop(built):
 def test_unknown_coupling_is_rejected():
     with pytest.raises(ValueError, match="coupling = 'average' is not one of"):
         Connection("a", "x", "b", "y", coupling="average")
+
+
+def test_monitor_finds_a_sustained_period_two_oscillation_only():
+    t = np.arange(2000) * 1e-3
+    smooth = np.sin(2 * np.pi * 3.0 * t)
+    jump = np.where(t > 1.0, 1.0, 0.0)                    # a step change is not an oscillation
+    growing = smooth + np.where(t > 1.2, 0.2 * (-1.0) ** np.arange(2000), 0.0)
+    still = 1e3 + 1e-10 * (-1.0) ** np.arange(2000)       # rounding noise on a constant
+    columns = ["smooth", "jump", "growing", "still"]
+    found = coupling_oscillation(t, np.column_stack([smooth, jump, growing, still]), columns)
+    assert found.column == "growing"
+    assert found.time == pytest.approx(1.2, abs=3e-3)
+    assert found.amplitude == pytest.approx(0.2 / np.ptp(growing), rel=0.05)
+    assert "growing alternates by" in found.message() and "smaller step" in found.message()
+    assert coupling_oscillation(t, np.column_stack([smooth, jump, still]),
+                                ["smooth", "jump", "still"]) is None
+
+
+@pytest.mark.parametrize("step, warned", [(DEFAULT_STEP, False), (2.5e-3, True)])
+def test_master_warns_when_the_strut_coupling_oscillates(built, step, warned):
+    """The HIS car's vehicle-fluid loop is unstable at 2.5 ms (docs/cosimulation.md): the run
+    ends with the monitor's warning naming a strut force, and stays quiet at the default."""
+    scenario = fishhook(stop_time=1.0)
+    system = vehicle_system("his", vehicle=scenario.vehicle_parameters(),
+                            manoeuvre=scenario.manoeuvre_parameters())
+    _, log = simulate(system, built, scenario.stop_time, step, extrapolation=1)
+    messages = [r.message for r in log if r.instance == "master" and r.status == "warning"]
+    assert bool(messages) == warned
+    if warned:
+        assert "suspension.strut_force_" in messages[0] and "Nyquist" in messages[0]

@@ -311,3 +311,18 @@ def test_pareto_front_is_the_set_of_non_dominated_points():
         dominated = any(q[0] <= p[0] and q[1] <= p[1] and q != p for q in points)
         assert (k in front) == (not dominated)
     assert [points[k][0] for k in front] == sorted(points[k][0] for k in front)
+
+
+def test_a_run_whose_coupling_oscillates_gives_no_metrics(built, fmu_dir, tmp_path):
+    """The coupling monitor's warning makes the scenario a failure of that design: its
+    metrics would be those of an unstable co-simulation (HIS at 2.5 ms)."""
+    path = tmp_path / "unstable.toml"
+    path.write_text('[study]\nname = "unstable"\nscenarios = ["fishhook"]\nsampler = "grid"\n'
+                    'metrics = ["fishhook.peak_roll_angle"]\nreferences = false\n'
+                    '[parameters]\n"master.step" = { values = [1.75e-3, 2.5e-3] }\n'
+                    '[scenario.fishhook]\nstop_time = 1.0\n')
+    study = sweep.load_study(path, built)
+    stable, unstable = (sweep.run_point(run, study, fmu_dir) for run in study.runs())
+    assert stable["status"] == "ok" and stable["fishhook.peak_roll_angle"] is not None
+    assert unstable["status"] == "failed" and unstable["fishhook.peak_roll_angle"] is None
+    assert "fishhook: the coupling oscillates" in unstable["error"]
