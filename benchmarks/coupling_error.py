@@ -1,12 +1,13 @@
 """Coupling error of the co-simulation against the monolithic reference (docs/cosimulation.md).
 
-    python benchmarks/coupling_error.py            # every case, about 8 minutes
+    python benchmarks/coupling_error.py            # every case, about 10 minutes
     python benchmarks/coupling_error.py fishhook his
 
 For each scenario and suspension: the largest roll-angle difference over the run relative to the
 peak roll ("history"), and the relative errors of peak roll angle, peak lateral acceleration and
-minimum RCF (fishhook), for each communication step and coupling scheme. A run that diverges or
-trips an FMU limit is reported as unstable.
+minimum RCF (fishhook), for each communication step and coupling scheme (the strut force
+sequential, as by default, interpolated or held). A run that diverges or trips an FMU limit is
+reported as unstable, one the coupling monitor (cosim/monitor.py) warned about is marked.
 """
 import dataclasses
 import sys
@@ -20,12 +21,13 @@ from cosim.run import run_scenario
 from cosim.scenarios import bump, fishhook
 from cosim.system import vehicle_system
 
-STEPS = (1e-3, 1.5e-3, 1.75e-3, 2e-3, 2.25e-3, 2.5e-3)
+STEPS = (1e-3, 1.5e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 5e-3)
 # (label, algorithm, extrapolation order, strut force coupling)
-SCHEMES = (("jacobi 0", "jacobi", 0, "interpolate"), ("jacobi 1", "jacobi", 1, "interpolate"),
-           ("jacobi 2", "jacobi", 2, "interpolate"),
+SCHEMES = (("jacobi 0", "jacobi", 0, "sequential"), ("jacobi 1", "jacobi", 1, "sequential"),
+           ("jacobi 2", "jacobi", 2, "sequential"),
+           ("jacobi 1, force interpolated", "jacobi", 1, "interpolate"),
            ("jacobi 1, force held", "jacobi", 1, "hold"),
-           ("gauss-seidel", "gauss-seidel", 0, "interpolate"))
+           ("gauss-seidel", "gauss-seidel", 0, "sequential"))
 METRICS = ("peak_roll_angle", "peak_lateral_accel", "min_rcf")
 REFERENCE_SAMPLES = 0.25e-3  # s: every communication point of every step above is a sample
 
@@ -64,8 +66,8 @@ def main(argv):
                     row = f"| {name} | {suspension} | {step * 1e3:g} ms | {label} |"
                     cosim.run.vehicle_system = strut_force_coupling(coupling)
                     try:
-                        result, _ = run_scenario(scenario, suspension, step=step,
-                                                 algorithm=algorithm, extrapolation=order)
+                        result, log = run_scenario(scenario, suspension, step=step,
+                                                   algorithm=algorithm, extrapolation=order)
                     except SimulationError:
                         print(row + " unstable | | | |", flush=True)
                         continue
@@ -77,6 +79,8 @@ def main(argv):
                     cells = [f"{c['metrics'][m]['rel'] * 100:.3f} %" if m in c["metrics"] else "-"
                              for m in METRICS]
                     flag = " (unstable)" if history > 0.05 else ""
+                    if any(r.instance == "master" for r in log):    # the coupling monitor
+                        flag += " (monitor warns)"
                     print(row + f" {history * 100:.3f} %{flag} | " + " | ".join(cells) + " |",
                           flush=True)
 

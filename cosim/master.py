@@ -7,10 +7,10 @@ exchange order, each after its inputs were set from the bus, so direct feed-thro
 slip angle -> tyre force is resolved in one pass), recorded, and then the instances step:
 
 - ``jacobi``: every instance steps from t to t + h with its inputs held at their values at t,
-  or (``extrapolation`` 1 or 2) at their value at the step's midpoint t + h/2: extrapolated
-  (linearly or quadratically) from the last communication points, or, for connections marked
-  ``interpolate``, interpolated between the source's outputs at t and t + h: those sources
-  (the *leaders*) step first;
+  or (``extrapolation`` 1 or 2) at their value at the step's midpoint t + h/2, extrapolated
+  (linearly or quadratically) from the last communication points. The sources of connections
+  marked ``sequential`` or ``interpolate`` (the *leaders*) step first: their targets get the
+  source's output at t + h, or the midpoint interpolated between t and t + h;
 - ``gauss-seidel``: instances step one after the other in the system's component order, each
   with the inputs the bus holds at that moment, so later ones see the earlier ones' outputs
   at t + h.
@@ -171,25 +171,28 @@ class Bus:
             incoming.setdefault(conn.target, []).append(conn)
         self._writes: dict[str, tuple] = {}
         self._extrapolated: list[str] = []           # targets set before any instance steps
-        self._interpolated: list[str] = []           # targets set after the leaders stepped
+        self._after: list[str] = []                  # targets set after the leaders stepped
         leaders = set()
         for target, conns in incoming.items():
             buffer = np.zeros(len(conns))
             gather = np.array([index[f"{c.source}.{c.output}"] for c in conns])
             hold = np.array([c.coupling == "hold" for c in conns])
             interp = np.array([c.coupling == "interpolate" for c in conns])
+            seq = np.array([c.coupling == "sequential" for c in conns])
             self._writes[target] = (instances[target],
                                     instances[target].vr([c.input for c in conns]),
-                                    gather, buffer, _pointer(buffer), hold, gather[interp], interp)
-            if interp.any():
-                self._interpolated.append(target)
-                leaders.update(c.source for c in conns if c.coupling == "interpolate")
+                                    gather, buffer, _pointer(buffer), hold,
+                                    interp, gather[interp], seq, gather[seq])
+            if interp.any() or seq.any():
+                self._after.append(target)
+                leaders.update(c.source for c in conns
+                               if c.coupling in ("interpolate", "sequential"))
             elif not hold.all():
                 self._extrapolated.append(target)
-        for name in leaders.intersection(self._interpolated):
-            raise SimulationError(f"{name} has interpolated inputs and is the source of "
-                                  "interpolated ones: no instance can step first")
-        # Jacobi stepping order: the sources of interpolated connections first
+        for name in leaders.intersection(self._after):
+            raise SimulationError(f"{name} has sequential or interpolated inputs and is the "
+                                  "source of such inputs: no instance can step first")
+        # Jacobi stepping order: the leaders first
         names = [c.name for c in system.components]
         self.leaders = [instances[n] for n in names if n in leaders]
         self.followers = [instances[n] for n in names if n not in leaders]
@@ -232,26 +235,29 @@ class Bus:
 
     def write_extrapolated(self, coefficients: np.ndarray) -> None:
         """Set every input to the polynomial extrapolation of its history to the step's
-        midpoint (inputs marked hold keep their value at the step start). Targets with
-        interpolated inputs are only filled in here and set by :meth:`write_interpolated`."""
+        midpoint (inputs marked hold keep their value at the step start). Targets of the
+        leaders are only filled in here and set by :meth:`write_from_leaders`."""
         mid = coefficients @ self.history
         row = self.row
-        for target in self._extrapolated + self._interpolated:
+        for target in self._extrapolated + self._after:
             inst, vrs, gather, buffer, ptr, hold = self._writes[target][:6]
             mid.take(gather, out=buffer)
             buffer[hold] = row[gather[hold]]
             if target in self._extrapolated:
                 inst.set(vrs, ptr)
 
-    def write_interpolated(self, weights: tuple[float, np.ndarray]) -> None:
-        """After the leaders stepped: read their outputs at t + h and set the interpolated
-        inputs to ``new * u(t + h) + old @ [u(t), u(t - h), u(t - 2h)]`` (the step midpoint)."""
+    def write_from_leaders(self, weights: tuple[float, np.ndarray]) -> None:
+        """After the leaders stepped: read their outputs at t + h and set the sequential
+        inputs to them, the interpolated ones to ``new * u(t + h) + old @ [u(t), u(t - h),
+        u(t - 2h)]`` (the step midpoint)."""
         new, old = weights
         for inst in self.leaders:
             self.read(inst.name)
-        for target in self._interpolated:
-            inst, vrs, _, buffer, ptr, _, source, interp = self._writes[target][:8]
-            buffer[interp] = new * self.row[source] + old @ self.history[:, source]
+        row = self.row
+        for target in self._after:
+            inst, vrs, _, buffer, ptr, _, interp, i_source, seq, s_source = self._writes[target]
+            buffer[interp] = new * row[i_source] + old @ self.history[:, i_source]
+            buffer[seq] = row[s_source]
             inst.set(vrs, ptr)
 
     def exchange(self) -> None:
@@ -391,7 +397,7 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
                 bus.write_extrapolated(extrapolate)
                 for inst in bus.leaders:
                     inst.do_step(t, h)
-                bus.write_interpolated(interpolate)
+                bus.write_from_leaders(interpolate)
                 for inst in bus.followers:
                     inst.do_step(t, h)
             elif algorithm == "jacobi":

@@ -9,7 +9,7 @@ from cosim.scenarios import Scenario
 from cosim.system import SUSPENSIONS, vehicle_system
 
 # Defaults chosen by measurement: docs/cosimulation.md
-DEFAULT_STEP = 1.75e-3  # s
+DEFAULT_STEP = 2e-3  # s
 DEFAULT_ALGORITHM = "jacobi"
 DEFAULT_EXTRAPOLATION = 1
 

@@ -21,7 +21,7 @@ class Component:
     parameters: dict[str, float | int | str] = field(default_factory=dict)
 
 
-COUPLINGS = ("extrapolate", "hold", "interpolate")
+COUPLINGS = ("extrapolate", "hold", "sequential", "interpolate")
 
 
 @dataclass(frozen=True)
@@ -32,8 +32,11 @@ class Connection:
     - ``extrapolate``: extrapolated from the last communication points to the step midpoint;
     - ``hold``: the value at the step start (a displacement its consumer moves with the
       velocity, the inputs of an algebraic FMU);
+    - ``sequential``: the source steps first and the target gets its output at t + h (the
+      strut force: the suspension, driven with the midpoint strut velocity and quick to settle,
+      ends its step with the force of that midpoint);
     - ``interpolate``: the source steps first and the target gets the value at the step midpoint
-      interpolated between the source's outputs at t and t + h (the stiff strut loop).
+      interpolated between the source's outputs at t and t + h (a smooth, slow source).
     """
 
     source: str
@@ -98,7 +101,7 @@ def vehicle_system(suspension: str, vehicle: dict | None = None, tyre: dict | No
               coupling="hold"),
             c("vehicle", f"strut_velocity_{w}", "suspension", f"strut_velocity_{w}"),
             c("suspension", f"strut_force_{w}", "vehicle", f"strut_force_{w}",
-              coupling="interpolate"),
+              coupling="sequential"),
             # the tyre is algebraic: its inputs only matter at communication points
             *(c("vehicle", f"{v}_{w}", tyre_name, v, coupling="hold")
               for v in ("Fz", "kappa", "alpha", "gamma", "Vx")),

@@ -1,4 +1,6 @@
-"""The master's coupling arithmetic, its interpolated connections and the coupling monitor."""
+"""The master's coupling arithmetic, its leaders and the coupling monitor."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -65,12 +67,13 @@ def _signal_into_damper(built, coupling):
     return system, instances, bus
 
 
-@pytest.mark.parametrize("order", [1, 2])
-def test_interpolated_input_is_the_sources_midpoint_value(built, order):
-    """The source of an interpolated connection steps first; the target's input during its
-    step is interpolated between the source's outputs at t and t + h (read back here through
-    the damper, whose force is 1 N s/m times that input)."""
-    system, instances, bus = _signal_into_damper(built, "interpolate")
+@pytest.mark.parametrize("coupling, order", [("interpolate", 1), ("interpolate", 2),
+                                             ("sequential", 1)])
+def test_leaders_step_first_and_hand_on_their_new_output(built, coupling, order):
+    """The source of a sequential or interpolated connection steps first; during its step the
+    target's input is the source's output at t + h, or the midpoint interpolated between t
+    and t + h (read back here through the damper, whose force is 1 N s/m times the input)."""
+    system, instances, bus = _signal_into_damper(built, coupling)
     try:
         assert [i.name for i in bus.leaders] == ["manoeuvre"]
         assert [i.name for i in bus.followers] == ["damper"]
@@ -86,27 +89,29 @@ def test_interpolated_input_is_the_sources_midpoint_value(built, order):
             bus.remember(first=k == 0)
             bus.write_extrapolated(extrapolate)
             bus.leaders[0].do_step(t, h)
-            bus.write_interpolated(interpolate)
+            bus.write_from_leaders(interpolate)
             bus.read("damper")           # the input the damper steps with, as a force
             samples.append((bus.history[:, angle].copy(), bus.row[angle], bus.row[force]))
             bus.followers[0].do_step(t, h)
         moved = 0
         for k, (history, new, used) in enumerate(samples):
-            if k >= order:
+            if coupling == "sequential":
+                assert used == new
+            elif k >= order:
                 expected = interpolate[0] * new + interpolate[1] @ history
                 assert used == pytest.approx(expected, abs=1e-12)
-                moved += abs(used - history[0]) > 1e-6
+            moved += abs(used - history[0]) > 1e-6
         assert moved > 40                # the signal really changes over the steps
     finally:
         for inst in instances.values():
             inst.free()
 
 
-def test_interpolated_connections_cannot_form_a_loop(built):
+def test_leaders_cannot_form_a_loop(built):
     system = System(
         [Component("suspension", "conventional_damper"), Component("vehicle", "vehicle9dof")],
         [Connection("suspension", "strut_force_fl", "vehicle", "strut_force_fl",
-                    coupling="interpolate"),
+                    coupling="sequential"),
          Connection("vehicle", "strut_velocity_fl", "suspension", "strut_velocity_fl",
                     coupling="interpolate")])
     log, instances = [], {}
@@ -140,13 +145,18 @@ def test_monitor_finds_a_sustained_period_two_oscillation_only():
                                 ["smooth", "jump", "still"]) is None
 
 
-@pytest.mark.parametrize("step, warned", [(DEFAULT_STEP, False), (2.5e-3, True)])
-def test_master_warns_when_the_strut_coupling_oscillates(built, step, warned):
-    """The HIS car's vehicle-fluid loop is unstable at 2.5 ms (docs/cosimulation.md): the run
-    ends with the monitor's warning naming a strut force, and stays quiet at the default."""
+@pytest.mark.parametrize("coupling, step, warned", [("sequential", DEFAULT_STEP, False),
+                                                    ("interpolate", 2.5e-3, True)])
+def test_master_warns_when_the_strut_coupling_oscillates(built, coupling, step, warned):
+    """With the strut force interpolated the HIS car's vehicle-fluid loop is unstable at 2.5 ms
+    (docs/cosimulation.md): the run ends with the monitor's warning naming a strut force. The
+    default coupling and step stay quiet."""
     scenario = fishhook(stop_time=1.0)
     system = vehicle_system("his", vehicle=scenario.vehicle_parameters(),
                             manoeuvre=scenario.manoeuvre_parameters())
+    system.connections = [dataclasses.replace(c, coupling=coupling)
+                          if c.output.startswith("strut_force") else c
+                          for c in system.connections]
     _, log = simulate(system, built, scenario.stop_time, step, extrapolation=1)
     messages = [r.message for r in log if r.instance == "master" and r.status == "warning"]
     assert bool(messages) == warned

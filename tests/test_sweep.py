@@ -315,12 +315,12 @@ def test_pareto_front_is_the_set_of_non_dominated_points():
 
 def test_a_run_whose_coupling_oscillates_gives_no_metrics(built, fmu_dir, tmp_path):
     """The coupling monitor's warning makes the scenario a failure of that design: its
-    metrics would be those of an unstable co-simulation (HIS at 2.5 ms)."""
+    metrics would be those of an unstable co-simulation (HIS at 6 ms)."""
     path = tmp_path / "unstable.toml"
     path.write_text('[study]\nname = "unstable"\nscenarios = ["fishhook"]\nsampler = "grid"\n'
                     'metrics = ["fishhook.peak_roll_angle"]\nreferences = false\n'
-                    '[parameters]\n"master.step" = { values = [1.75e-3, 2.5e-3] }\n'
-                    '[scenario.fishhook]\nstop_time = 1.0\n')
+                    '[parameters]\n"master.step" = { values = [2e-3, 6e-3] }\n'
+                    '[scenario.fishhook]\nstop_time = 1.5\n')
     study = sweep.load_study(path, built)
     stable, unstable = (sweep.run_point(run, study, fmu_dir) for run in study.runs())
     assert stable["status"] == "ok" and stable["fishhook.peak_roll_angle"] is not None
