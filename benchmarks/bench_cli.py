@@ -1,6 +1,6 @@
 """Wall time and real-time factor of whole command-line runs (FMUs built beforehand).
 
-    python benchmarks/bench_cli.py                     # the three standard runs
+    python benchmarks/bench_cli.py                     # the three standard runs, best of 5
     python benchmarks/bench_cli.py bump his 5          # one scenario and suspension, 5 repeats
     python benchmarks/bench_cli.py fishhook his 3 --reference   # extra CLI options pass through
 
@@ -42,7 +42,7 @@ def main(argv):
         bench(argv[1], argv[2], int(argv[3]) if len(argv) > 3 else 3, argv[4:])
     else:
         for scenario, suspension in STANDARD:
-            bench(scenario, suspension, 3, [])
+            bench(scenario, suspension, 5, [])
 
 
 if __name__ == "__main__":

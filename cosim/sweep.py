@@ -422,7 +422,7 @@ references = true           # also run the baseline H2 design and the convention
 D_R = 0.0095                # m
 
 [master]
-step = 0.001                # communication step [s]
+step = 0.001                # communication step [s]: half the default, for the stiffer designs
 
 [scenario.bump]
 bump_height = 0.08          # m

@@ -8,7 +8,11 @@ stiff chamber/valve modes too. One step costs two function evaluations, one inve
 from scipy.linalg is faster per step but importing scipy.linalg costs more than it saves).
 Keeping W over several steps (a W-method may) was measured and rejected: re-forming it only
 after a 1 % drift of a node's stiffness moved the bounce-mode accumulator flow by 0.25 % and
-made the leak into the neutral modes twenty times larger.
+made the leak into the neutral modes twenty times larger. Keeping only its inverse, with one
+step of iterative refinement against the exact W, was accurate (3e-6) and 16 us per step
+faster, and rejected too: whether a step re-inverts then hinges on a threshold, so rounding
+differences between hosts (libcosim against fmpy) grew to 2e-6 of the roll angle instead of
+staying at 1e-16.
 A step is halved when its result is invalid (gas volume gone, a node without oil, pressure
 above max_pressure) or when a node's stiffness changed during it by more than the step can
 follow (cavitation onset or collapse, a chamber close to its end stop); see docs/hydraulics.md.
