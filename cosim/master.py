@@ -387,11 +387,14 @@ def simulate(system: System, fmus: dict[str, Path], stop_time: float, step: floa
         steppers = [instances[c.name] for c in system.components]
         extrapolate, interpolate = midpoint_weights(extrapolation)
         for k, (t, t_next) in enumerate(zip(times[:-1].tolist(), times[1:].tolist())):
-            h = t_next - t
+            # every step is exactly `step` (k*h - (k-1)*h would vary in the last bits), but
+            # the last one, which is shorter when step does not divide the stop time
+            short = t_next - t < step * (1.0 - 1e-9)
+            h = t_next - t if short else step
             bus.exchange()
             recorder.sample(t)
             if algorithm == "jacobi" and extrapolation:
-                if k == len(times) - 2 and abs(h - step) > 1e-9 * step:   # shorter last step
+                if short:
                     extrapolate, interpolate = midpoint_weights(extrapolation, h / step)
                 bus.remember(first=k == 0)
                 bus.write_extrapolated(extrapolate)
