@@ -147,6 +147,30 @@ def _pointer(array: np.ndarray, offset: int = 0):
     return ctypes.cast(array.ctypes.data + 8 * offset, ctypes.POINTER(ctypes.c_double))
 
 
+class _Inputs:
+    """How one instance's inputs are set from the bus: the bus entries they take (``gather``),
+    a buffer for the values, and which of them are held, interpolated or sequential."""
+
+    def __init__(self, inst: FmuInstance, vrs, gather: np.ndarray, couplings: list[str]):
+        self.inst, self.vrs, self.gather = inst, vrs, gather
+        self.buffer = np.zeros(len(gather))
+        self.ptr = _pointer(self.buffer)
+        kind = np.array(couplings)
+        self.hold, self.interp, self.seq = (kind == "hold", kind == "interpolate",
+                                            kind == "sequential")
+        self.hold_source = gather[self.hold]
+        self.interp_source, self.seq_source = gather[self.interp], gather[self.seq]
+        self.after_leaders = bool(self.interp.any() or self.seq.any())
+
+    def fill(self, mid: np.ndarray, row: np.ndarray) -> None:
+        """Midpoint values from the extrapolated row ``mid``, held ones from ``row``."""
+        mid.take(self.gather, out=self.buffer)
+        self.buffer[self.hold] = row[self.hold_source]
+
+    def set(self) -> None:
+        self.inst.set(self.vrs, self.ptr)
+
+
 class Bus:
     """Every Real output of every instance in one row, and the plan that hands them to inputs.
 
@@ -169,27 +193,21 @@ class Bus:
             if key not in index:
                 raise SimulationError(f"connection from {key}: no such output")
             incoming.setdefault(conn.target, []).append(conn)
-        self._writes: dict[str, tuple] = {}
-        self._extrapolated: list[str] = []           # targets set before any instance steps
-        self._after: list[str] = []                  # targets set after the leaders stepped
+        self._writes: dict[str, _Inputs] = {}
         leaders = set()
         for target, conns in incoming.items():
-            buffer = np.zeros(len(conns))
             gather = np.array([index[f"{c.source}.{c.output}"] for c in conns])
-            hold = np.array([c.coupling == "hold" for c in conns])
-            interp = np.array([c.coupling == "interpolate" for c in conns])
-            seq = np.array([c.coupling == "sequential" for c in conns])
-            self._writes[target] = (instances[target],
-                                    instances[target].vr([c.input for c in conns]),
-                                    gather, buffer, _pointer(buffer), hold,
-                                    interp, gather[interp], seq, gather[seq])
-            if interp.any() or seq.any():
-                self._after.append(target)
+            plan = self._writes[target] = _Inputs(
+                instances[target], instances[target].vr([c.input for c in conns]), gather,
+                [c.coupling for c in conns])
+            if plan.after_leaders:
                 leaders.update(c.source for c in conns
                                if c.coupling in ("interpolate", "sequential"))
-            elif not hold.all():
-                self._extrapolated.append(target)
-        for name in leaders.intersection(self._after):
+        # inputs set to their midpoint values before any instance steps, and after the leaders
+        self._extrapolated = [p for p in self._writes.values()
+                              if not p.after_leaders and not p.hold.all()]
+        self._after = [p for p in self._writes.values() if p.after_leaders]
+        for name in leaders.intersection(p.inst.name for p in self._after):
             raise SimulationError(f"{name} has sequential or interpolated inputs and is the "
                                   "source of such inputs: no instance can step first")
         # Jacobi stepping order: the leaders first
@@ -219,10 +237,10 @@ class Bus:
 
     def write(self, name: str) -> None:
         """Set the inputs of ``name`` from the bus."""
-        if name in self._writes:
-            inst, vrs, gather, buffer, ptr = self._writes[name][:5]
-            self.row.take(gather, out=buffer)
-            inst.set(vrs, ptr)
+        plan = self._writes.get(name)
+        if plan is not None:
+            self.row.take(plan.gather, out=plan.buffer)
+            plan.set()
 
     def remember(self, first: bool = False) -> None:
         """Push the consistent row into the history (the first one fills it)."""
@@ -239,12 +257,11 @@ class Bus:
         leaders are only filled in here and set by :meth:`write_from_leaders`."""
         mid = coefficients @ self.history
         row = self.row
-        for target in self._extrapolated + self._after:
-            inst, vrs, gather, buffer, ptr, hold = self._writes[target][:6]
-            mid.take(gather, out=buffer)
-            buffer[hold] = row[gather[hold]]
-            if target in self._extrapolated:
-                inst.set(vrs, ptr)
+        for plan in self._extrapolated:
+            plan.fill(mid, row)
+            plan.set()
+        for plan in self._after:
+            plan.fill(mid, row)
 
     def write_from_leaders(self, weights: tuple[float, np.ndarray]) -> None:
         """After the leaders stepped: read their outputs at t + h and set the sequential
@@ -254,11 +271,11 @@ class Bus:
         for inst in self.leaders:
             self.read(inst.name)
         row = self.row
-        for target in self._after:
-            inst, vrs, _, buffer, ptr, _, interp, i_source, seq, s_source = self._writes[target]
-            buffer[interp] = new * row[i_source] + old @ self.history[:, i_source]
-            buffer[seq] = row[s_source]
-            inst.set(vrs, ptr)
+        for plan in self._after:
+            plan.buffer[plan.interp] = new * row[plan.interp_source] \
+                + old @ self.history[:, plan.interp_source]
+            plan.buffer[plan.seq] = row[plan.seq_source]
+            plan.set()
 
     def exchange(self) -> None:
         """Make the bus consistent at the current communication point."""
