@@ -208,7 +208,7 @@ def setup(scenario: str, suspensions=None, *, preset: str | None = None,
                 raise ValueError(f"--tir {tir}: no such file")
             sections["tyre"] = {**sections.get("tyre", {}), "tir_file": configuration.
                                 absolute_file("tyre", "tir_file", str(tir), fmus)}
-        base = MasterSettings.from_mapping(st.master).overlaid(cfg.master_table)
+        base = st.master_settings(cfg.master_table)
         setup_ = Setup(built, cars, _master(base, master), sections, cfg,
                        {s: configuration.switches_in_effect(sections, s, fmus) for s in cars},
                        storage.parse_patterns(record), fmus, Path(build_dir), fmi)

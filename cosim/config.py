@@ -40,12 +40,6 @@ class Config:
     source: str = "defaults"
     preset: str | None = None                        # a name of cosim.presets.PRESETS
 
-    @property
-    def master(self) -> MasterSettings:
-        """The [master] table's settings over the defaults (a scenario's own defaults go
-        between them: :func:`cosim.api.setup`)."""
-        return MasterSettings.from_mapping(self.master_table)
-
     def with_preset(self, name: str | None) -> Config:
         """This configuration with the preset ``name`` instead of its own (None: keep its
         own; the command line's ``--preset`` wins over the file's); a one-line ValueError

@@ -16,7 +16,7 @@ from cosim.master import check_run
 from cosim.monitor import MIN_SAMPLES
 from cosim.ride import metrics as ride
 from cosim.ride.warp import diagonal_load_split, warp_stiffness
-from cosim.settings import FIXED_STEP
+from cosim.settings import FIXED_STEP, MasterSettings
 from cosim.system import track_width, wheelbase
 from fmus.driver.model import TURNS, DriverParams, path_length
 from fmus.manoeuvre.model import BUMP_SIDES, ManoeuvreParams, end_time, input_features, last_start
@@ -407,6 +407,15 @@ class ScenarioType:
     #                          master's defaults, under a config file's and the caller's (a
     #                          fixed step where it is as accurate and faster: docs/scenarios.md)
 
+    def master_settings(self, *layers: Mapping) -> MasterSettings:
+        """The master settings of its runs: the master's defaults, its own (:attr:`master`),
+        then each of ``layers`` (a config file's ``[master]``, a study run's, the caller's;
+        setting name -> value) on top (:meth:`cosim.settings.MasterSettings.overlaid`)."""
+        settings = MasterSettings.from_mapping(self.master)
+        for layer in layers:
+            settings = settings.overlaid(layer)
+        return settings
+
     def defaults(self) -> dict:
         """Every option's default, by name."""
         return {o.name: o.default for o in self.options}
@@ -461,6 +470,10 @@ class ScenarioType:
 # FMVSS 126's runs at the fixed step, where their criteria are as accurate as with the error
 # control and cheaper (measured: docs/scenarios.md, "Stepping"); the series has a time budget
 FMVSS126_MASTER = {"step": FIXED_STEP}
+# A random road at the fixed 1 ms step: its metrics within 0.7 % of 0.25 ms, where the error
+# control, which must follow the rough road heights, costs several times more and 2 ms is 5 %
+# off for the HIS (measured: docs/ride.md, "Accuracy and speed")
+RANDOM_ROAD_MASTER = {"step": 1e-3}
 
 SCENARIO_TYPES = {t.name: t for t in (
     ScenarioType(
@@ -519,7 +532,7 @@ SCENARIO_TYPES = {t.name: t for t in (
                 "left one, the left one inverted, or the warp rig", TRACKS),
          _RATIO, Option("start_time", 0.5, "s", "time at which the front wheels reach the road"),
          _STOP),
-        RIDE_METRICS, RIDE_FIGURES, 0.0, size="road_length"),
+        RIDE_METRICS, RIDE_FIGURES, 0.0, size="road_length", master=RANDOM_ROAD_MASTER),
     ScenarioType(
         "warp", "warp", "quasi-static warp of the road under the wheels: warp stiffness, "
         "diagonal load split",

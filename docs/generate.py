@@ -636,10 +636,6 @@ RIDE_SPEEDS = (50.0, 100.0)                 # km/h
 RIDE_SHOWN = ("rms_bounce_accel_wk", "vibration_total", "rms_roll_accel_we",
               "rms_pitch_accel_we", "vdv_bounce", "dynamic_tyre_load", "rms_strut_travel",
               "stroke_use")
-RIDE_MASTER = {"step": 1e-3}
-"""The ride study's master: a fixed 1 ms step (the HIS on a cavitating class C road is within
-0.3 % of 0.5 ms at 1 ms and 5 % off at 2 ms; the error control agrees with 0.5 ms but costs 3
-to 6 times as much on a random road: docs/ride.md)."""
 
 
 def ride_study(fmus: dict[str, Path]) -> str:
@@ -648,10 +644,10 @@ def ride_study(fmus: dict[str, Path]) -> str:
     ride metrics :data:`RIDE_SHOWN` per car and the HIS's relative difference, and whether an
     HIS chamber reached the vapour pressure (``python docs/generate.py ride`` runs it alone)."""
     from cosim.scenarios import random_road
-    from cosim.settings import MasterSettings
 
-    shown = [next(m for m in SCENARIO_TYPES["random_road"].metrics if m.name == n)
-             for n in RIDE_SHOWN]
+    road = SCENARIO_TYPES["random_road"]
+    master = road.master_settings()          # its measured fixed step (cosim/scenarios.py)
+    shown = [next(m for m in road.metrics if m.name == n) for n in RIDE_SHOWN]
     head = "| class | speed | " + " | ".join(f"{m.name} [{m.display_unit}] HIS / conv." for m in
                                               shown) + " | HIS at p_vap |"
     lines = [head, "|---|---|" + "---|" * (len(shown) + 1)]
@@ -661,7 +657,7 @@ def ride_study(fmus: dict[str, Path]) -> str:
             values, cavitated = {}, "-"
             try:
                 for car in CARS:
-                    result = run_scenario(scenario, car, MasterSettings(**RIDE_MASTER))[0]
+                    result = run_scenario(scenario, car, master)[0]
                     if result.events_of(COUPLING_OSCILLATION):
                         raise SimulationError("the coupling is unstable")
                     values[car] = metrics(result, scenario)

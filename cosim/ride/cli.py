@@ -13,7 +13,6 @@ import datetime
 import io
 import json
 import sys
-from dataclasses import replace
 from importlib.metadata import version
 from pathlib import Path
 
@@ -34,6 +33,7 @@ from cosim.ride.frequency_response import (
     linear_car,
     peaks,
 )
+from cosim.scenarios import SCENARIO_TYPES
 from cosim.system import SUSPENSIONS
 from fmus.manoeuvre.roads import CLASSES
 
@@ -56,8 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--road-length", type=float, default=CHECK_LENGTH,
                         help="length of each check road [m]")
     parser.add_argument("--step", type=float, default=None,
-                        help="fixed communication step of the check runs [s] (default: the "
-                             "configuration's master settings)")
+                        help="fixed communication step of the check runs [s] (default: the random "
+                             "road's, under the configuration's master settings)")
     parser.add_argument("--config", type=Path, default=None,
                         help="TOML file with vehicle, tyre, damper, hydraulics and master "
                              "settings")
@@ -107,7 +107,7 @@ def _check(args, cfg, sections, models) -> dict:
     of the pairs (a random road whose right track follows the input)."""
     from cosim.run import run_scenario
 
-    master = cfg.master if args.step is None else replace(cfg.master, step=args.step)
+    master = SCENARIO_TYPES["random_road"].master_settings(cfg.master_table, {"step": args.step})
     vehicle = {**sections.get("vehicle", {}), "forward_speed": args.speed}
     out = {}
     for car, model in models.items():

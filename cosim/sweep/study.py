@@ -99,10 +99,11 @@ class Study:
         return sections
 
     @staticmethod
-    def master(sections: dict[str, dict]) -> MasterSettings:
-        """The master settings of a run's ``sections`` (a ValueError if they do not go
-        together: :class:`cosim.settings.MasterSettings`)."""
-        return MasterSettings.from_mapping(sections.get("master", {}))
+    def master(name: str, sections: dict[str, dict]) -> MasterSettings:
+        """The master settings of a run's ``sections`` on scenario ``name``: the run's
+        ``[master]`` over the scenario's own defaults (a ValueError if they do not go
+        together: :meth:`cosim.scenarios.ScenarioType.master_settings`)."""
+        return SCENARIO_TYPES[name].master_settings(sections.get("master", {}))
 
     def scenario(self, name: str, sections: dict[str, dict]) -> Scenario:
         """Scenario ``name`` with the run's options on the run's vehicle, its step checked (a
@@ -110,7 +111,7 @@ class Study:
         :meth:`cosim.scenarios.Scenario.check_step`)."""
         scenario = SCENARIO_TYPES[name].build(vehicle=sections.get("vehicle"),
                                               **sections.get(f"scenario.{name}", {}))
-        scenario.check_master(self.master(sections))
+        scenario.check_master(self.master(name, sections))
         return scenario
 
     def shown(self, run: Run) -> dict:

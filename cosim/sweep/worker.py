@@ -39,7 +39,7 @@ def run_point(run: Run, study: Study, build_dir: Path = DEFAULT_BUILD_DIR) -> di
         try:
             scenario = study.scenario(name, sections)
             result, _ = run_scenario(
-                scenario, run.suspension, study.master(sections),
+                scenario, run.suspension, study.master(name, sections),
                 tyre=sections.get("tyre"), vehicle=sections.get("vehicle"),
                 suspension_parameters=sections.get(SUSPENSIONS[run.suspension].section),
                 build_dir=build_dir)
