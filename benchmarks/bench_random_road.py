@@ -1,8 +1,8 @@
 """Wall time of a 60 s random-road run of one car (the target: at most 20 s), the whole command
 line (``python -m cosim random_road --suspension <car> --stop-time 60 --no-plots``) and the
-co-simulation alone in this process, with the master's default settings and with a fixed 2 ms
-step; best of ``--repeat`` (the shared machine's speed varies from minute to minute). The FMUs
-are built first and not timed.
+co-simulation alone in this process, with the scenario's default master (a fixed 1 ms step)
+and a fixed 2 ms step; best of ``--repeat`` (the shared machine's speed varies from minute to
+minute). The FMUs are built first and not timed.
 
     python benchmarks/bench_random_road.py [--repeat 3] [--car his] [--master fixed]
 """
@@ -17,12 +17,13 @@ import time
 
 from cosim.build import build_all
 from cosim.run import run_scenario
-from cosim.scenarios import random_road
+from cosim.scenarios import SCENARIO_TYPES, random_road
 from cosim.settings import MasterSettings
 
 STOP = 60.0                    # s simulated
 LENGTH = 1200.0                # m of road: more than 60 s at the default 72 km/h covers
-MASTERS = (("default master", None), ("fixed 2 ms", 2e-3))   # label, fixed step (None: default)
+MASTERS = (("default master", None), ("fixed 2 ms", 2e-3))   # label, fixed step (None: the
+#                                                             scenario's default: fixed 1 ms)
 
 
 def command(car: str, step: float | None, out: str) -> float:
@@ -59,7 +60,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as out:
         for car in cars:
             for label, step in masters:
-                master = MasterSettings() if step is None else MasterSettings(step=step)
+                master = SCENARIO_TYPES["random_road"].master_settings({"step": step})
                 runs = [in_process(car, master) for _ in range(args.repeat)]
                 walls = [command(car, step, out) for _ in range(args.repeat)]
                 wall, cpu, stepping = min(runs, key=lambda r: r[0])
