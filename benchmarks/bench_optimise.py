@@ -1,7 +1,7 @@
 """The optimiser's wall time: the example optimiser study (cosim/sweep/example_optimise.toml:
-the full fishhook and bump per design) with 200 evaluations on the embedded cluster, as
-`python -m cosim optimise --config ... --workers N` runs it (the issue asks for at most 15 min on
-the 2-core machine).
+a 5 s fishhook and 100 m of class C road per design) with 200 evaluations on the embedded
+cluster, as `python -m cosim optimise --config ... --workers N` runs it (the issue asks for at
+most 15 min on the 2-core machine).
 
     python benchmarks/bench_optimise.py                     # 200 evaluations, 2 workers
     python benchmarks/bench_optimise.py --points 64 --workers 1
