@@ -271,8 +271,9 @@ def test_example_study_serves_both_commands(built, tmp_path, capsys):
     path = tmp_path / "example.toml"
     path.write_text(example_text())
     study = load_optimiser(path, built)
-    assert (study.algorithm, study.batch, study.points) == ("tpe", 8, 64)
+    assert (study.algorithm, study.batch, study.points) == ("tpe", 4, 64)
     assert study.handling == "fishhook.peak_roll_angle" and study.constraints
+    assert study.ride == "random_road.rms_bounce_accel_wk"      # ISO 2631-1 on a class C road
     sampled = sweep.load_study(path, built)              # the sweep samples as many designs
     assert len(sampled.runs()) == len(study.runs()) == 66
 
