@@ -29,7 +29,7 @@ from cosim.result import CAVITATION, Event, Result
 from cosim.results import difference, format_table, metrics, summary, summary_path, write_summary
 from cosim.run import run_scenario
 from cosim.scenarios import SCENARIO_TYPES, Scenario, ScenarioType
-from cosim.settings import SETTINGS, MasterSettings
+from cosim.settings import MasterSettings
 from cosim.system import SUSPENSIONS, suspension_named, vehicle_system
 
 __all__ = ["Comparison", "InputError", "Run", "Setup", "SimulationError", "Study", "compare",
@@ -245,9 +245,6 @@ def _master(base: MasterSettings, given) -> MasterSettings:
         return given or base
     if not isinstance(given, Mapping):
         raise ValueError(f"master = {given!r} must be a mapping of settings or MasterSettings")
-    unknown = [k for k in given if k not in SETTINGS]
-    if unknown:
-        raise ValueError(f"unknown master setting {unknown[0]!r}; known: {', '.join(SETTINGS)}")
     return base.overlaid(given)
 
 

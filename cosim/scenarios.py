@@ -470,9 +470,9 @@ class ScenarioType:
 # FMVSS 126's runs at the fixed step, where their criteria are as accurate as with the error
 # control and cheaper (measured: docs/scenarios.md, "Stepping"); the series has a time budget
 FMVSS126_MASTER = {"step": FIXED_STEP}
-# A random road at the fixed 1 ms step: its metrics within 0.7 % of 0.25 ms, where the error
-# control, which must follow the rough road heights, costs several times more and 2 ms is 5 %
-# off for the HIS (measured: docs/ride.md, "Accuracy and speed")
+# A random road at the fixed 1 ms step, where its ride metrics are as accurate as with the error
+# control and far cheaper, and 2 ms is not accurate for the HIS (measured: docs/ride.md,
+# "Accuracy and speed")
 RANDOM_ROAD_MASTER = {"step": 1e-3}
 
 SCENARIO_TYPES = {t.name: t for t in (

@@ -125,7 +125,12 @@ class MasterSettings:
         """These settings with the layer ``given`` on top (setting name -> value; None: not
         given): a layer that sets the error control's settings selects the error control
         over a fixed step beneath it, one that sets a step the fixed step; a one-line
-        ValueError (names prefixed with ``prefix``) for a layer that sets both."""
+        ValueError for a setting that does not exist and (names prefixed with ``prefix``) for
+        a layer that sets both."""
+        unknown = [k for k in given if k not in SETTINGS]
+        if unknown:
+            raise ValueError(f"unknown master setting {unknown[0]!r}; known: "
+                             f"{', '.join(SETTINGS)}")
         given = {n: v for n, v in given.items() if v is not None}
         _one_way_of_stepping(given, prefix)
         if given.keys() & ERROR_CONTROL:         # this layer's error control wins
