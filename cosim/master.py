@@ -711,10 +711,10 @@ class ErrorControl:
             target = min(grid_time, bus.next_breakpoint(t))
             proposed = h
             left = target - t                      # end on the grid or the breakpoint:
-            if left <= h + master.min_step:
-                h = left
-            elif left < 2.0 * h:                   # in two equal steps, not one and a short
-                h = 0.5 * left
+            if left <= h + master.min_step and not (rejected and h < left):
+                h = left                           # the rest at once (a retry cut below it
+            elif left < 2.0 * h:                   # would fail at it again), or in two
+                h = 0.5 * left                     # equal steps, not one and a short
             at_floor = proposed <= master.min_step * (1.0 + 1e-9)
             clock = time.perf_counter()
             states = [inst.get_state(s) for inst, s in zip(self.instances, states)]
