@@ -272,9 +272,12 @@ class Car:
         cols += [f"tyre_{w}.{q}" for w in WHEELS for q in ("Fx", "Fy", "Mz")]
         return cols + [f"vehicle.{n}" for n in OUTPUT_NAMES]
 
-    def output_row(self, t: float, X: np.ndarray, cavitated: bool) -> tuple[list, bool]:
+    def output_row(self, t: float, X: np.ndarray, cavitated: bool,
+                   start: tuple[np.ndarray, float] | None = None) -> tuple[list, bool]:
         """Every output of :meth:`columns` at (``t``, ``X``), and the HIS cavitation flag:
-        ``cavitated`` (the flag so far) latches it."""
+        ``cavitated`` (the flag so far) latches it. ``start`` = (the state one sample
+        earlier, the time since): the step-mean accelerations are taken over that interval,
+        as the co-simulation's over its step (None: the instantaneous ones)."""
         x, y, lagged = self._split(X)
         swa, z, zdot = self.signals(t)
         strut, disp = self._strut_forces(x, y)
@@ -290,7 +293,9 @@ class Car:
             cavitated = cavitated or bool(plin.min() <= self.net.params.vapour_pressure)
             row.append(1.0 if cavitated else 0.0)
         row += [v for f in zip(inp.Fx, inp.Fy, inp.Mz) for v in f]
-        return row + list(self.vehicle.output_values(x, inp)), cavitated
+        if start is not None:
+            start = (self._split(start[0])[0], start[1])
+        return row + list(self.vehicle.output_values(x, inp, start)), cavitated
 
 
 def reference_run(scenario, suspension: str, vehicle: dict | None = None,
@@ -336,10 +341,11 @@ class ReferenceSolution:
         for t0, t1, sol in self.pieces:
             mask = (times >= t0) & (times <= t1)
             states[mask] = sol(times[mask]).T
-        rows, cavitated = [], False
-        for t, X in zip(times.tolist(), states):
-            row, cavitated = self.car.output_row(t, X, cavitated)
+        rows, cavitated, start = [], False, None
+        for k, (t, X) in enumerate(zip(times.tolist(), states)):
+            row, cavitated = self.car.output_row(t, X, cavitated, start)
             rows.append(row)
+            start = (X, times[k + 1] - t) if k + 1 < len(times) else None
         return Result(times, self.car.columns(), np.array(rows))
 
     def dense(self) -> Result:

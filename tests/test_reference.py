@@ -87,6 +87,26 @@ def test_roll_history_within_0_3_percent_of_peak(pair, name, suspension):
     assert deviation["max_rel"] < 0.003, deviation
 
 
+def test_reference_step_means_are_the_rate_changes_between_samples(pair):
+    """The reference's step-mean accelerations are taken over the intervals between its
+    samples, as the co-simulation's over its steps: each is its rate's change over the
+    interval; at the first sample (no interval) the instantaneous acceleration; and close to
+    the instantaneous one where the steps are short (the error control's, at the HIS
+    fishhook's smooth roll)."""
+    _, cosim, ref, _ = pair("fishhook", "his")
+    dt = np.diff(ref.time)
+    for rate, accel in (("roll_rate", "roll_accel"), ("pitch_rate", "pitch_accel")):
+        mean = ref[f"vehicle.{accel}_mean"]
+        np.testing.assert_allclose(mean[1:], np.diff(ref[f"vehicle.{rate}"]) / dt,
+                                   rtol=1e-9, atol=1e-12)
+        assert mean[0] == ref[f"vehicle.{accel}"][0]
+    roll, mean = ref["vehicle.roll_accel"], ref["vehicle.roll_accel_mean"]
+    assert np.abs(mean - roll).max() < 0.05 * np.abs(roll).max()
+    # the co-simulation's are its own rate changes over its steps, too
+    np.testing.assert_allclose(cosim["vehicle.roll_accel_mean"][1:],
+                               np.diff(cosim["vehicle.roll_rate"]) / dt, rtol=1e-9, atol=1e-12)
+
+
 def test_velocity_states_are_the_models_rates():
     """The states the reference gives the rate tolerance and the modal analysis the kinetic
     energy of are the vehicle model's velocities: each position's derivative is one of them

@@ -10,6 +10,7 @@ from cosim.settings import MasterSettings
 from cosim.system import Component, System
 from fmus.vehicle9dof.model import (
     OUTPUT_NAMES,
+    STEP_MEAN_NAMES,
     Vehicle9DOF,
     VehicleInputs,
     VehicleParams,
@@ -80,14 +81,14 @@ def test_fmu_reproduces_module_integration(fmu_path, mz_in_yaw):
             inp = VehicleInputs(road_z=(ramp * t, 0.0, 0.0, 0.0),
                                 road_zdot=(ramp if k else 0.0, 0.0, 0.0, 0.0), Fy=(fy[k],) * 4,
                                 Mz=(mz[k], mz[k], 0.0, 0.0))
-            x = rk4_step(model, x, inp, step, 2)
-            outputs.append(model.outputs(x, inp))
+            x, start = rk4_step(model, x, inp, step, 2), x
+            outputs.append(model.outputs(x, inp, (start, step)))
         return outputs
 
     for k, out in enumerate(module(mz_in_yaw)):
         for name in ("roll", "roll_accel", "yaw_rate", "lateral_accel",
                      "lateral_accel_roll_axis", "bounce", "Fz_fl", "alpha_rr",
-                     "strut_velocity_fl", "rcf"):
+                     "strut_velocity_fl", "rcf", *STEP_MEAN_NAMES):
             assert result[name][k + 1] == pytest.approx(out[name], rel=1e-9, abs=1e-12), name
     assert result["roll"][-1] > 1e-3  # leftward tyre forces roll the body to the right
     # the FMU took the switch: the other setting's yaw rate is not the FMU's

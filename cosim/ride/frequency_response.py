@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cosim.result import Result
+from cosim.ride import metrics as ride
 from fmus.manoeuvre.model import last_start, road_period
 from fmus.vehicle9dof.model import STATE_INDEX
 
@@ -37,10 +38,10 @@ INPUTS = {"in_phase": ((1.0, 1.0, 1.0, 1.0), True), "anti_phase": ((1.0, -1.0, 1
 """Road input -> (height per wheel per metre at fl, WHEELS order; whether the rear wheels
 follow the front ones with the wheelbase delay). The ``road_tracks`` of a random road that
 makes it."""
-OUTPUTS = {"bounce": ("Zs_dot", "vehicle.bounce_accel", "1"),
-           "roll": ("phi_dot", "vehicle.roll_accel", "rad/m"),
-           "pitch": ("theta_dot", "vehicle.pitch_accel", "rad/m")}
-"""Output -> (its rate state, the recorded acceleration, the transmissibility's unit)."""
+OUTPUTS = {"bounce": ("Zs_dot", ride.BOUNCE, "1"), "roll": ("phi_dot", ride.ROLL, "rad/m"),
+           "pitch": ("theta_dot", ride.PITCH, "rad/m")}
+"""Output -> (its rate state, the recorded acceleration (the ride metrics' step mean), the
+transmissibility's unit)."""
 PAIRS = (("in_phase", "bounce"), ("in_phase", "pitch"), ("anti_phase", "roll"),
          ("warp", "roll"))
 """The (input, output) pairs that matter: what each input chiefly moves."""

@@ -6,7 +6,9 @@ over the stretch where the rear wheels are on the full profile (from
 time grid (the median sample interval; with error control the samples are not evenly spaced),
 and an acceleration is weighted over the whole record, from rest, before the stretch is cut
 out (the weighting has memory). Accelerations are the sprung-mass CG's (the 9-DOF car has no
-seat): vertical with Wk, roll and pitch with We (ISO 2631-1, :mod:`cosim.ride.iso2631`).
+seat), each its mean over the communication step that ends at the sample (the vehicle's
+``*_accel_mean`` outputs): vertical with Wk, roll and pitch with We (ISO 2631-1,
+:mod:`cosim.ride.iso2631`).
 
 - ``rms_bounce_accel_wk``, ``rms_roll_accel_we``, ``rms_pitch_accel_we``: weighted RMS;
 - ``vibration_total``: ``sqrt(a_wz^2 + (0.63 a_wrx)^2 + (0.4 a_wry)^2)`` [m/s^2], the
@@ -27,9 +29,11 @@ import numpy as np
 from cosim.result import Result
 from cosim.ride.iso2631 import COMFORT_FACTORS, WE, WK, Weighting, crest_factor, rms, vdv, weighted
 from fmus.manoeuvre.model import WHEELS, last_start
-from fmus.vehicle9dof.model import VehicleParams
+from fmus.vehicle9dof.model import STEP_MEAN_NAMES, VehicleParams
 
-BOUNCE, ROLL, PITCH = "vehicle.bounce_accel", "vehicle.roll_accel", "vehicle.pitch_accel"
+BOUNCE, ROLL, PITCH = (f"vehicle.{name}" for name in STEP_MEAN_NAMES)
+"""The weighted accelerations: the vehicle's step means, not its instantaneous accelerations at
+the communication points, which a stiff suspension's held strut force distorts (docs/ride.md)."""
 
 
 def uniform(result: Result) -> tuple[float, np.ndarray, Result]:

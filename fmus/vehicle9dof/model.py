@@ -67,8 +67,20 @@ KINEMATIC_OUTPUT_NAMES = tuple(f"{q}_{w}" for q in WHEEL_OUTPUTS for w in WHEELS
 POSITION_OUTPUTS = ("yaw_angle", "x_global", "y_global")
 """The earth-fixed heading and CG position, outputs of the state alone
 (:meth:`Vehicle9DOF.position_outputs`)."""
-OUTPUT_NAMES = BODY_OUTPUTS + KINEMATIC_OUTPUT_NAMES + POSITION_OUTPUTS
+STEP_MEAN_OUTPUTS = (("bounce_accel_mean", "Zs_dot", "bounce_accel"),
+                     ("roll_accel_mean", "phi_dot", "roll_accel"),
+                     ("pitch_accel_mean", "theta_dot", "pitch_accel"))
+"""(output, its rate state, the instantaneous acceleration it averages): the body's mean
+accelerations over the last communication step, the change of the rate over the step divided
+by its length (:func:`step_mean_accelerations`). They are what a sampled record should be
+weighted with (ride metrics): the instantaneous accelerations at a communication point are
+computed from the inputs held there, and a held strut force of a stiff fluid network is not
+the force that acted over the step (docs/ride.md)."""
+STEP_MEAN_NAMES = tuple(m[0] for m in STEP_MEAN_OUTPUTS)
+OUTPUT_NAMES = BODY_OUTPUTS + KINEMATIC_OUTPUT_NAMES + POSITION_OUTPUTS + STEP_MEAN_NAMES
 """Order of the values returned by :meth:`Vehicle9DOF.output_values`."""
+_MEAN_RATES = tuple(STATE_INDEX[m[1]] for m in STEP_MEAN_OUTPUTS)
+_MEAN_OF = tuple(BODY_OUTPUTS.index(m[2]) for m in STEP_MEAN_OUTPUTS)
 
 
 class StateLimit(NamedTuple):
@@ -523,10 +535,14 @@ class Vehicle9DOF:
                 (Zu_dot_fl - vf - rfd, Zu_dot_fr - vf + rfd, Zu_dot_rl - vr - rrd,
                  Zu_dot_rr - vr + rrd))
 
-    def output_values(self, x, inp: VehicleInputs) -> tuple[float, ...]:
-        """All outputs in :data:`OUTPUT_NAMES` order; accelerations are evaluated at (x, inp)."""
-        return (self.dynamic_outputs(x, inp) + self.kinematic_outputs(x, inp)
-                + self.position_outputs(x))
+    def output_values(self, x, inp: VehicleInputs, start=None) -> tuple[float, ...]:
+        """All outputs in :data:`OUTPUT_NAMES` order; accelerations are evaluated at (x, inp),
+        the step-mean ones over the step from ``start`` = (state, step length [s]) to ``x``
+        (None: no step yet, the instantaneous ones)."""
+        body = self.dynamic_outputs(x, inp)
+        means = (tuple(body[i] for i in _MEAN_OF) if start is None
+                 else step_mean_accelerations(start[0], x, start[1]))
+        return body + self.kinematic_outputs(x, inp) + self.position_outputs(x) + means
 
     def dynamic_outputs(self, x, inp: VehicleInputs) -> tuple[float, ...]:
         """The :data:`BODY_OUTPUTS` (body motion and accelerations, a_y, RCF) at (``x``,
@@ -563,9 +579,16 @@ class Vehicle9DOF:
             stop = tuple(map(self.stop_force, disp, vel))
         return disp + vel + stop + tk.Fz + tk.alpha + tk.kappa + tk.gamma + tk.Vx
 
-    def outputs(self, x, inp: VehicleInputs) -> dict[str, float]:
-        """All outputs by name (see :data:`OUTPUT_NAMES`)."""
-        return dict(zip(OUTPUT_NAMES, self.output_values(x, inp)))
+    def outputs(self, x, inp: VehicleInputs, start=None) -> dict[str, float]:
+        """All outputs by name (see :data:`OUTPUT_NAMES`; ``start`` as for
+        :meth:`output_values`)."""
+        return dict(zip(OUTPUT_NAMES, self.output_values(x, inp, start)))
+
+
+def step_mean_accelerations(x_start, x_end, dt: float) -> tuple[float, ...]:
+    """The :data:`STEP_MEAN_OUTPUTS` of a step of ``dt`` [s] from the state ``x_start`` to
+    ``x_end``: each rate's change over the step divided by ``dt``."""
+    return tuple((x_end[i] - x_start[i]) / dt for i in _MEAN_RATES)
 
 
 def rk4_step(model: Vehicle9DOF, x, inp: VehicleInputs, dt: float, substeps: int = 1) -> list:

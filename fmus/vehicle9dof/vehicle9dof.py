@@ -4,7 +4,7 @@ Inputs are held over a communication step; the 19 states are integrated with cla
 substeps of at most ``max_substep``. The road velocity for the tyre damper is the backward
 difference of the ``road_z_<w>`` samples. Outputs that depend directly on inputs (tyre loads,
 slip angles, accelerations) are computed lazily on the first read after a step or an input
-change.
+change; the step-mean accelerations (model.STEP_MEAN_OUTPUTS) are set by the step.
 """
 import math
 from dataclasses import dataclass
@@ -19,6 +19,8 @@ from fmus.vehicle9dof.model import (
     POSITION_OUTPUTS,
     STATE_LIMITS,
     STATE_NAMES,
+    STEP_MEAN_NAMES,
+    STEP_MEAN_OUTPUTS,
     WHEELS,
     Vehicle9DOF,
     VehicleInputs,
@@ -26,6 +28,7 @@ from fmus.vehicle9dof.model import (
     initial_state,
     rk4_step,
     static_preloads,
+    step_mean_accelerations,
 )
 
 
@@ -98,9 +101,10 @@ class vehicle9dof(PhysicsSlave):
                    "axis, pitch), lateral and yaw motion at constant speed, four unsprung masses")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
     # the 19 states, the step count that versions the kinematic cache, the last step's inputs
-    # and road-rate history, and whether the outputs are stale
+    # and road-rate history, whether the outputs are stale, and the last step's mean
+    # accelerations
     state_attributes = ("x", "_steps", "_kinematic_key", "_held", "_road_prev", "_road_time",
-                        "_stale")
+                        "_stale", *STEP_MEAN_NAMES)
 
     def __init__(self, **kwargs):
         self._stale = False
@@ -120,6 +124,12 @@ class vehicle9dof(PhysicsSlave):
                 self.real(f"{q}_{w}", "output", unit, f"{desc} at {w}")
         for name, unit, desc in _POSITION_OUTPUTS:
             self.real(name, "output", unit, desc)
+        body = {name: (unit, desc) for name, unit, desc in _BODY_OUTPUTS}
+        for name, _, of in STEP_MEAN_OUTPUTS:
+            unit, desc = body[of]
+            self.real(name, "output", unit, f"{desc}: its mean over the last communication step "
+                      f"(the rate's change over the step / the step; before the first step: "
+                      f"{of}), for sampled records such as ride metrics")
 
     # -- helpers ---------------------------------------------------------------------------------
     def _read_inputs(self):
@@ -154,7 +164,11 @@ class vehicle9dof(PhysicsSlave):
                                      self.model.kinematic_outputs(self.x, inp)))
             self.__dict__.update(zip(POSITION_OUTPUTS, self.model.position_outputs(self.x)))
             self._kinematic_key = key
-        self.__dict__.update(zip(BODY_OUTPUTS, self.model.dynamic_outputs(self.x, inp)))
+        body = self.model.dynamic_outputs(self.x, inp)
+        self.__dict__.update(zip(BODY_OUTPUTS, body))
+        if self._steps == 0:             # no step yet: the step means are the instantaneous
+            self.__dict__.update((name, body[BODY_OUTPUTS.index(of)])
+                                 for name, _, of in STEP_MEAN_OUTPUTS)
         self._stale = False
 
     # -- FMI life cycle --------------------------------------------------------------------------
@@ -189,6 +203,7 @@ class vehicle9dof(PhysicsSlave):
         inp = self._inputs(values, self._road_rate(road_z))
         x = rk4_step(self.model, self.x, inp, dt, self.internal_steps(dt))
         self._check_state(x, t + dt)
+        self.__dict__.update(zip(STEP_MEAN_NAMES, step_mean_accelerations(self.x, x, dt)))
         self.x = x
         self._steps += 1
         self._held = (values, inp)
