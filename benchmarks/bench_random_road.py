@@ -1,8 +1,8 @@
 """Wall time of a 60 s random-road run of one car (the target: at most 20 s), the whole command
 line (``python -m cosim random_road --suspension <car> --stop-time 60 --no-plots``) and the
-co-simulation alone in this process, with the scenario's default master (a fixed 1 ms step)
-and a fixed 2 ms step; best of ``--repeat`` (the shared machine's speed varies from minute to
-minute). The FMUs are built first and not timed.
+co-simulation alone in this process, with the scenario's default master (the fixed 2 ms
+step) and the finer fixed 1 ms step; best of ``--repeat`` (the shared machine's speed varies
+from minute to minute). The FMUs are built first and not timed.
 
     python benchmarks/bench_random_road.py [--repeat 3] [--car his] [--master fixed]
 """
@@ -22,8 +22,8 @@ from cosim.settings import MasterSettings
 
 STOP = 60.0                    # s simulated
 LENGTH = 1200.0                # m of road: more than 60 s at the default 72 km/h covers
-MASTERS = (("default master", None), ("fixed 2 ms", 2e-3))   # label, fixed step (None: the
-#                                                             scenario's default: fixed 1 ms)
+MASTERS = (("default master", None), ("fixed 1 ms", 1e-3))   # label, fixed step (None: the
+#                                                             scenario's default: fixed 2 ms)
 
 
 def command(car: str, step: float | None, out: str) -> float:
@@ -50,7 +50,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--car", choices=("his", "conventional", "both"), default="both")
     parser.add_argument("--master", choices=("default", "fixed", "both"), default="both",
-                        help="the master's default settings, a fixed 2 ms step, or both")
+                        help="the master's default settings, a fixed 1 ms step, or both")
     args = parser.parse_args()
     masters = [m for m in MASTERS if args.master in ("both", m[0].split()[0])]
     build_all()

@@ -249,9 +249,9 @@ RIDE_METRICS = (   # cosim/ride/metrics.py says what each is
 RIDE_FIGURES = (
     Figure(0, "road_profile", "manoeuvre.road_z_fl", "road height under the front-left wheel "
            "[mm]", 1000.0),
-    Figure(0, "bounce_accel", "vehicle.bounce_accel", "bounce acceleration [m/s$^2$]"),
-    Figure(0, "roll_accel", "vehicle.roll_accel", "roll acceleration [deg/s$^2$]", DEG),
-    Figure(0, "pitch_accel", "vehicle.pitch_accel", "pitch acceleration [deg/s$^2$]", DEG),
+    Figure(0, "bounce_accel", ride.BOUNCE, "bounce acceleration, step mean [m/s$^2$]"),
+    Figure(0, "roll_accel", ride.ROLL, "roll acceleration, step mean [deg/s$^2$]", DEG),
+    Figure(0, "pitch_accel", ride.PITCH, "pitch acceleration, step mean [deg/s$^2$]", DEG),
     Figure(0, "tyre_load_fl", "vehicle.Fz_fl", "tyre load, front left [N]"),
     Figure(0, "strut_travel_fl", "vehicle.strut_displacement_fl",
            "strut compression, front left [mm]", 1000.0),
@@ -470,10 +470,10 @@ class ScenarioType:
 # FMVSS 126's runs at the fixed step, where their criteria are as accurate as with the error
 # control and cheaper (measured: docs/scenarios.md, "Stepping"); the series has a time budget
 FMVSS126_MASTER = {"step": FIXED_STEP}
-# A random road at the fixed 1 ms step, where its ride metrics are as accurate as with the error
-# control and far cheaper, and 2 ms is not accurate for the HIS (measured: docs/ride.md,
-# "Accuracy and speed")
-RANDOM_ROAD_MASTER = {"step": 1e-3}
+# A random road at the fixed step, where its ride metrics (of the step-mean accelerations) are
+# within 1.5 % of a 16 times finer step on both cars and far cheaper than with the error control
+# (measured: docs/ride.md, "Accuracy and speed")
+RANDOM_ROAD_MASTER = {"step": FIXED_STEP}
 
 SCENARIO_TYPES = {t.name: t for t in (
     ScenarioType(

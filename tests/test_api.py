@@ -204,17 +204,18 @@ def test_a_scenarios_master_defaults_lie_under_the_config_file_and_the_caller(fm
                        master={"max_step": 5e-3}).master.error_controlled
     setup = cosim.setup("sine_with_dwell", build_dir=fmu_dir)
     assert setup.settings()["master"]["step"] == FIXED_STEP
-    assert cosim.setup("random_road", build_dir=fmu_dir).master.step == 1e-3
+    assert cosim.setup("random_road", build_dir=fmu_dir).master.step == FIXED_STEP
 
 
 def test_a_sweep_takes_the_scenarios_master_defaults_under_its_own(tmp_path):
     """A study's run on a scenario with its own master defaults (the random road's fixed
-    1 ms) gets them, under the study's [master]; the other scenarios keep the error control."""
+    2 ms) gets them, under the study's [master]; the other scenarios keep the error control."""
     from cosim.scenarios import RANDOM_ROAD_MASTER
+    from cosim.settings import FIXED_STEP
     from cosim.sweep.study import Study
 
-    assert RANDOM_ROAD_MASTER == {"step": 1e-3}
-    assert Study.master("random_road", {}).step == 1e-3
+    assert RANDOM_ROAD_MASTER == {"step": FIXED_STEP}
+    assert Study.master("random_road", {}).step == FIXED_STEP
     assert Study.master("fishhook", {}).error_controlled
     assert Study.master("random_road", {"master": {"tolerance": 2e-3}}).error_controlled
     assert Study.master("fishhook", {"master": {"step": 5e-4}}).step == 5e-4

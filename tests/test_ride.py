@@ -9,12 +9,13 @@ from cosim.result import Result
 from cosim.ride import metrics as ride
 from cosim.ride.iso2631 import COMFORT_FACTORS, WE, WK
 from cosim.run import run_scenario
-from cosim.scenarios import random_road
-from cosim.settings import MasterSettings
+from cosim.scenarios import SCENARIO_TYPES, random_road
+from cosim.settings import FIXED_STEP, MasterSettings
 from cosim.sweep.study import larger_is_better
 from fmus.manoeuvre.model import WHEELS, last_start
+from fmus.vehicle9dof.model import STEP_MEAN_OUTPUTS
 
-FIXED = MasterSettings(step=2e-3)
+FIXED = MasterSettings(step=FIXED_STEP)
 
 
 def synthetic(scenario, signals: dict, dt: float = 2e-3, times=None) -> Result:
@@ -143,3 +144,32 @@ def test_ride_metrics_are_sweep_metrics(built, tmp_path):
     study = sweep.load_study(path, built)
     assert study.metrics == ("random_road.rms_bounce_accel_wk", "random_road.stroke_use")
     assert not larger_is_better("random_road.rms_bounce_accel_wk")   # smaller is better
+
+
+@pytest.mark.slow
+def test_his_ride_metrics_at_the_default_step_are_those_of_a_fine_step(fmu_dir, built):
+    """The random road's default fixed step (2 ms) against 0.25 ms on the HIS car, class C
+    at 72 km/h: the ride metrics, of the step-mean accelerations, agree within 1.5 % (measured
+    on 12 s: 0.85 % at most, docs/ride.md). The instantaneous accelerations at the
+    communication points would not: the strut force held over a step is the fluid network's
+    at the step's end, and its body acceleration's Wk RMS is several per cent low at 2 ms."""
+    scenario = random_road(road_length=100.0)
+    default = SCENARIO_TYPES["random_road"].master_settings()
+    assert default.step == FIXED_STEP
+    coarse = run_scenario(scenario, "his", default, build_dir=fmu_dir)[0]
+    fine = run_scenario(scenario, "his", MasterSettings(step=2.5e-4), build_dir=fmu_dir)[0]
+    for metric in (ride.rms_bounce_accel_wk, ride.rms_roll_accel_we, ride.rms_pitch_accel_we,
+                   ride.dynamic_tyre_load, ride.rms_strut_travel):
+        assert metric(coarse, scenario) == pytest.approx(metric(fine, scenario), rel=0.015), \
+            metric.__name__
+
+    def instantaneous(run):
+        """``run`` with the weighted columns replaced by the instantaneous accelerations."""
+        data = run.data.copy()
+        for mean, (name, _, of) in zip((ride.BOUNCE, ride.ROLL, ride.PITCH), STEP_MEAN_OUTPUTS):
+            assert mean == f"vehicle.{name}"
+            data[:, run.columns.index(mean)] = run[f"vehicle.{of}"]
+        return Result(run.time, list(run.columns), data)
+
+    wk = ride.rms_bounce_accel_wk(instantaneous(coarse), scenario)
+    assert wk < 0.97 * ride.rms_bounce_accel_wk(instantaneous(fine), scenario)
