@@ -31,15 +31,17 @@ import numpy as np
 from cosim.result import Result
 from cosim.ride import metrics as ride
 from fmus.manoeuvre.model import last_start, road_period
-from fmus.vehicle9dof.model import STATE_INDEX
+from fmus.vehicle9dof.model import STATE_INDEX, STEP_MEAN_OUTPUTS
 
 INPUTS = {"in_phase": ((1.0, 1.0, 1.0, 1.0), True), "anti_phase": ((1.0, -1.0, 1.0, -1.0), True),
           "warp": ((1.0, -1.0, -1.0, 1.0), False)}
 """Road input -> (height per wheel per metre at fl, WHEELS order; whether the rear wheels
 follow the front ones with the wheelbase delay). The ``road_tracks`` of a random road that
 makes it."""
-OUTPUTS = {"bounce": ("Zs_dot", ride.BOUNCE, "1"), "roll": ("phi_dot", ride.ROLL, "rad/m"),
-           "pitch": ("theta_dot", ride.PITCH, "rad/m")}
+_RATE_OF = {f"vehicle.{name}": rate for name, rate, _ in STEP_MEAN_OUTPUTS}
+OUTPUTS = {output: (_RATE_OF[column], column, unit) for output, column, unit in
+           (("bounce", ride.BOUNCE, "1"), ("roll", ride.ROLL, "rad/m"),
+            ("pitch", ride.PITCH, "rad/m"))}
 """Output -> (its rate state, the recorded acceleration (the ride metrics' step mean), the
 transmissibility's unit)."""
 PAIRS = (("in_phase", "bounce"), ("in_phase", "pitch"), ("anti_phase", "roll"),

@@ -540,7 +540,7 @@ class Vehicle9DOF:
         the step-mean ones over the step from ``start`` = (state, step length [s]) to ``x``
         (None: no step yet, the instantaneous ones)."""
         body = self.dynamic_outputs(x, inp)
-        means = (tuple(body[i] for i in _MEAN_OF) if start is None
+        means = (means_before_a_step(body) if start is None
                  else step_mean_accelerations(start[0], x, start[1]))
         return body + self.kinematic_outputs(x, inp) + self.position_outputs(x) + means
 
@@ -583,6 +583,12 @@ class Vehicle9DOF:
         """All outputs by name (see :data:`OUTPUT_NAMES`; ``start`` as for
         :meth:`output_values`)."""
         return dict(zip(OUTPUT_NAMES, self.output_values(x, inp, start)))
+
+
+def means_before_a_step(body) -> tuple[float, ...]:
+    """The :data:`STEP_MEAN_OUTPUTS` before any step: the instantaneous accelerations among
+    ``body``, the :data:`BODY_OUTPUTS` values."""
+    return tuple(body[i] for i in _MEAN_OF)
 
 
 def step_mean_accelerations(x_start, x_end, dt: float) -> tuple[float, ...]:

@@ -26,6 +26,7 @@ from fmus.vehicle9dof.model import (
     VehicleInputs,
     VehicleParams,
     initial_state,
+    means_before_a_step,
     rk4_step,
     static_preloads,
     step_mean_accelerations,
@@ -167,8 +168,7 @@ class vehicle9dof(PhysicsSlave):
         body = self.model.dynamic_outputs(self.x, inp)
         self.__dict__.update(zip(BODY_OUTPUTS, body))
         if self._steps == 0:             # no step yet: the step means are the instantaneous
-            self.__dict__.update((name, body[BODY_OUTPUTS.index(of)])
-                                 for name, _, of in STEP_MEAN_OUTPUTS)
+            self.__dict__.update(zip(STEP_MEAN_NAMES, means_before_a_step(body)))
         self._stale = False
 
     # -- FMI life cycle --------------------------------------------------------------------------
